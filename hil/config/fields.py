@@ -19,6 +19,25 @@ from hil.errors import ConfigError
 Origins = Mapping[str, str]
 
 
+class _Origin(str):
+    """The origin of a table, which can also tell the origin of each of its keys."""
+
+    origins: Mapping[str, str]
+
+    def __new__(cls, text: str, origins: Mapping[str, str]) -> _Origin:
+        obj = super().__new__(cls, text)
+        obj.origins = origins
+        return obj
+
+
+def _sub(origin: str, path: str) -> str:
+    """Where the key at ``path`` inside a table came from (an overlay may replace one key only)."""
+    if isinstance(origin, _Origin):
+        base = path.split("[", 1)[0]
+        return str(origin.origins.get(base, str(origin)))
+    return origin
+
+
 def _fmt(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -26,7 +45,7 @@ def _fmt(value: Any) -> str:
 
 def config_error(origin: str, path: str, expected: str, value: Any) -> ConfigError:
     """Build the standard error: ``<origin>: <key.path>: expected <what>, got <value>``."""
-    return ConfigError(f"{origin}: {path}: expected {expected}, got {_fmt(value)}")
+    return ConfigError(f"{_sub(origin, path)}: {path}: expected {expected}, got {_fmt(value)}")
 
 
 def _is_number(value: Any) -> bool:
@@ -273,13 +292,10 @@ def validate_tree(
         if key not in tree:
             raise ConfigError(f"{where}: {path}: missing key ({_describe(spec)})")
         origin = origins.get(path, where)
-        inner = {o for k, o in origins.items() if k.startswith(path + ".")}
-        if len(inner) == 1 and not isinstance(spec, dict):
-            origin = inner.pop()  # a table whose keys all came from one overlay or --set
         if isinstance(spec, dict):
             out[key] = validate_tree(tree[key], spec, origins, origin, path + ".")
         else:
-            out[key] = spec.validate(tree[key], path, origin)
+            out[key] = spec.validate(tree[key], path, _Origin(origin, origins))
     return out
 
 
