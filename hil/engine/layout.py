@@ -14,8 +14,9 @@ U_THROTTLE_DEG: Final = 0  # throttle plate angle above closed, deg
 U_LOAD_TORQUE_NM: Final = 1  # external load torque on the crankshaft, N m
 U_PAMB_KPA: Final = 2  # ambient (upstream of throttle) pressure, kPa
 U_TAMB_K: Final = 3  # ambient temperature, K
-U_FUEL_PER_PULSE_KG: Final = 4  # fuel mass per injection from the injector model, kg (ignored if U_IDEAL_AF > 0);
-#   the plant makes it a flow: mdot_fi = m_inj * ncyl * w / (4 pi), so a held command tracks speed
+U_FUEL_PER_PULSE_KG: Final = 4  # fuel mass per injection from the injector model, kg
+#   (ignored if U_IDEAL_AF > 0); the plant makes it a flow: mdot_fi = m_inj * ncyl * w / (4 pi),
+#   so a held command tracks speed
 U_PW_S: Final = 5  # injector pulse width per injection, s (for gamma; ignored if U_IDEAL_AF > 0)
 U_SOI_IVC_DEG: Final = 6  # start of injection to intake valve closing, crank deg
 U_SPARK_DEG: Final = 7  # spark advance, deg BTDC (ignored if U_SPARK_MBT > 0)

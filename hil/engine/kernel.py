@@ -1,0 +1,314 @@
+"""The step kernel: one explicit-Euler step of the Weeks & Moskwa plant, and an offline run loop.
+
+State (:class:`EngineState`, opaque to the layers above): the continuous states ``x[X_*]``, a
+ring of past samples for the delay lines (fuel transport, induction-to-power, EGO event and
+transport delays; see :mod:`hil.engine.delay`) and integer flags. ``step`` is ``@njit`` and takes
+exactly ``(EngineState, EngineParams, float64[::1], float, float64[::1])`` so other layers can
+call it from their own njit loops. It never allocates and returns a ``layout.STATUS_*`` code.
+
+Timing of ``y``: states (speed, MAP, x_egr, film, crank, time) are the values *after* the step;
+flows and torques are the values the step used (evaluated at its start). At a steady state the two
+coincide; in a transient they differ by one step.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from hil.engine import layout as lay
+from hil.engine.delay import ring_begin, ring_capacity, ring_read, ring_reset
+from hil.engine.flows import exhaust_state, iac_flow, orifice_flow, port_flow, throttle_flow
+from hil.engine.fuel import fuel_delays_s, gamma_fast_before_ivc, injected_fuel
+from hil.engine.params import EngineParams
+from hil.engine.torque import friction_torque, indicated_torque, mbt_spark
+
+# ---- continuous states x ---------------------------------------------------------------------
+X_SPEED_RAD_S = 0
+X_MAP_KPA = 1
+X_EGR_FRACTION = 2  # EGR mass fraction in the manifold
+X_FUEL_SLOW_KG_S = 3  # mdot_fs1: fuel leaving the wall film
+X_CRANK_DEG = 4  # accumulated crank angle
+X_TIME_S = 5
+N_X = 6
+
+# ---- delay-line channels (columns of the ring) -----------------------------------------------
+H_FI_BEFORE_IVC = 0  # mdot_fi * gamma (fast fuel that enters with this intake event)
+H_FI_AFTER_IVC = 1  # mdot_fi * (1 - gamma) (fast fuel that waits two more revolutions)
+H_FI = 2  # mdot_fi (the film's input)
+H_AO = 3  # port air (induction-to-power)
+H_AF = 4  # port A/F (induction-to-power and EGO)
+H_MAP = 5  # Pman (induction-to-power)
+N_H = 6
+
+# ---- integer flags ----------------------------------------------------------------------------
+F_STALLED = 0
+N_FLAGS = 1
+
+#: A/F reported when no fuel reaches the port (beyond every AFI table: misfire)
+AF_NO_FUEL = 99.0
+#: the delay lines hold the longest delay down to this speed; below it delays are clamped
+MIN_HISTORY_SPEED_RPM = 300.0
+
+
+class EngineState(NamedTuple):
+    """Opaque plant state: arrays only, so njit code can hold and pass it."""
+
+    x: np.ndarray  # float64[::1] (N_X,) continuous states
+    times: np.ndarray  # float64[::1] (capacity,) ring time stamps, s
+    values: np.ndarray  # float64[:, ::1] (capacity, N_H) ring samples
+    ring: np.ndarray  # int64[::1] (2,) ring head and count
+    flags: np.ndarray  # int64[::1] (N_FLAGS,)
+
+
+def history_seconds(p: EngineParams, min_speed_rpm: float = MIN_HISTORY_SPEED_RPM) -> float:
+    """Longest delay the ring must hold: the longest crank-angle delay at ``min_speed_rpm``."""
+    w_min = min_speed_rpm * math.pi / 30.0
+    fuel_deg = p.cmd_to_soi_deg + p.soi_to_ivc_max_deg + 720.0
+    deg = max(fuel_deg, p.induction_to_power_deg, p.ego_event_delay_deg)
+    return deg * math.pi / (180.0 * w_min) + p.ego_transport_delay_s
+
+
+def new_state(p: EngineParams, dt_s: float) -> EngineState:
+    """A state at standstill, MAP at standard pressure, empty history. Trim it before running.
+
+    The ring capacity is sized for step ``dt_s``; a smaller step later still works, with delays
+    clamped sooner at low speed.
+    """
+    cap = ring_capacity(history_seconds(p), dt_s)
+    st = EngineState(
+        x=np.zeros(N_X),
+        times=np.zeros(cap),
+        values=np.zeros((cap, N_H)),
+        ring=np.zeros(2, dtype=np.int64),
+        flags=np.zeros(N_FLAGS, dtype=np.int64),
+    )
+    st.x[X_MAP_KPA] = p.pstd_kpa
+    ring_reset(st.times, st.values, st.ring)
+    return st
+
+
+@njit(cache=True)
+def _evaluate(
+    st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray
+) -> tuple[float, float, float, float]:
+    """Push the current sample, compute every algebraic output into ``y`` and return the
+    derivatives (dw/dt, dPman/dt, dx_egr/dt, dmdot_fs1/dt). Does not advance the state."""
+    x = st.x
+    w = x[X_SPEED_RAD_S]
+    pman = x[X_MAP_KPA]
+    x_egr = x[X_EGR_FRACTION]
+    fs1 = x[X_FUEL_SLOW_KG_S]
+    t = x[X_TIME_S]
+    pamb = u[lay.U_PAMB_KPA]
+    tamb = u[lay.U_TAMB_K]
+
+    # air in (A) and out (B)
+    m_thr = throttle_flow(p, u[lay.U_THROTTLE_DEG], pamb, tamb, pman)
+    m_iac = iac_flow(p, u[lay.U_IAC_FLOW_STD_KG_S], pamb, tamb, pman)
+    m_leak = orifice_flow(p, p.leak_area_m2 + u[lay.U_LEAK_AREA_M2], pamb, tamb, pman)
+    m_ai = m_thr + m_iac + m_leak
+    m_port, eta_v = port_flow(p, w, pman)
+    m_ao = (1.0 - x_egr) * m_port
+    m_egro = x_egr * m_port
+
+    # injection (C): this step's sample, then the delayed fuel paths
+    soi = u[lay.U_SOI_IVC_DEG]
+    m_fi, pw_s = injected_fuel(
+        p, w, m_ao, u[lay.U_IDEAL_AF], u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
+    )
+    gamma = gamma_fast_before_ivc(pw_s, w, soi)
+    row = ring_begin(st.times, st.ring, t)
+    st.values[row, H_FI_BEFORE_IVC] = m_fi * gamma
+    st.values[row, H_FI_AFTER_IVC] = m_fi * (1.0 - gamma)
+    st.values[row, H_FI] = m_fi
+    st.values[row, H_AO] = m_ao
+    st.values[row, H_MAP] = pman
+    dt1, dt2 = fuel_delays_s(p, w, soi)
+    tm, vals, rg = st.times, st.values, st.ring
+    m_ff3 = p.eps_fast * ring_read(tm, vals, rg, H_FI_BEFORE_IVC, dt1, dt_s)
+    m_ff2 = p.eps_fast * ring_read(tm, vals, rg, H_FI_AFTER_IVC, dt1 + dt2, dt_s)
+    m_film_in = (1.0 - p.eps_fast) * ring_read(tm, vals, rg, H_FI, dt1, dt_s)
+    m_fo = m_ff2 + m_ff3 + fs1
+    af_port = m_ao / m_fo if m_fo > 1e-12 else AF_NO_FUEL
+    if af_port > AF_NO_FUEL:
+        af_port = AF_NO_FUEL
+    st.values[row, H_AF] = af_port
+
+    # torque (D): air charge, A/F and MAP one induction-to-power delay back
+    w_d = max(w, 1e-9)
+    dt_it = p.induction_to_power_deg * math.pi / (180.0 * w_d)
+    m_ao_d = ring_read(tm, vals, rg, H_AO, dt_it, dt_s)
+    af_d = ring_read(tm, vals, rg, H_AF, dt_it, dt_s)
+    pman_d = ring_read(tm, vals, rg, H_MAP, dt_it, dt_s)
+    if u[lay.U_SPARK_MBT] > 0.0:
+        spark = mbt_spark(p, w, pman, x_egr)
+    else:
+        spark = u[lay.U_SPARK_DEG]
+    t_ind, afi, sigma_mbt = indicated_torque(p, w, pman_d, m_ao_d, af_d, spark, x_egr)
+    t_fp = friction_torque(p, w, pman)
+    t_load = u[lay.U_LOAD_TORQUE_NM]
+
+    # exhaust and EGR (E)
+    pexh, texh = exhaust_state(p, w, pman, m_port + m_fo, pamb)
+    m_egri = orifice_flow(p, u[lay.U_EGR_CDA_M2], pexh, texh, pman)
+    dt_ego = p.ego_event_delay_deg * math.pi / (180.0 * w_d) + p.ego_transport_delay_s
+    af_exh = ring_read(tm, vals, rg, H_AF, dt_ego, dt_s)
+
+    # derivatives (B, C, rotational dynamics)
+    m_man = pman * 1e3 * p.vman_m3 / (p.r_j_kg_k * p.tman_k)
+    d_pman = p.r_j_kg_k * p.tman_k / p.vman_m3 * (m_ai + m_egri - m_port) / 1000.0
+    d_xegr = (m_egri * (1.0 - x_egr) - x_egr * m_ai) / m_man
+    d_fs1 = (m_film_in - fs1) / p.tau_film_s
+    d_w = (t_ind - t_fp - t_load) / p.inertia_kg_m2
+
+    y[lay.Y_TIME_S] = t
+    y[lay.Y_THROTTLE_DEG] = u[lay.U_THROTTLE_DEG]
+    y[lay.Y_SPEED_RAD_S] = w
+    y[lay.Y_SPEED_RPM] = w * 30.0 / math.pi
+    y[lay.Y_MAP_KPA] = pman
+    y[lay.Y_PEXH_KPA] = pexh
+    y[lay.Y_TEXH_K] = texh
+    y[lay.Y_TMAN_K] = p.tman_k
+    y[lay.Y_MDOT_THROT_KG_S] = m_thr
+    y[lay.Y_MDOT_IAC_KG_S] = m_iac
+    y[lay.Y_MDOT_LEAK_KG_S] = m_leak
+    y[lay.Y_MDOT_AI_KG_S] = m_ai
+    y[lay.Y_MDOT_AO_KG_S] = m_ao
+    y[lay.Y_MDOT_EGRI_KG_S] = m_egri
+    y[lay.Y_MDOT_EGRO_KG_S] = m_egro
+    y[lay.Y_MDOT_FI_KG_S] = m_fi
+    y[lay.Y_MDOT_FO_KG_S] = m_fo
+    y[lay.Y_AF_PORT] = af_port
+    y[lay.Y_AF_EXH] = af_exh
+    y[lay.Y_TORQUE_IND_NM] = t_ind
+    y[lay.Y_TORQUE_FP_NM] = t_fp
+    y[lay.Y_TORQUE_LOAD_NM] = t_load
+    y[lay.Y_TORQUE_BRAKE_NM] = t_ind - t_fp
+    y[lay.Y_SPARK_ADV_DEG] = spark
+    y[lay.Y_SPARK_MBT_DEG] = sigma_mbt
+    y[lay.Y_X_EGR] = x_egr
+    y[lay.Y_GAMMA] = gamma
+    y[lay.Y_M_FILM_KG] = p.tau_film_s * fs1
+    y[lay.Y_ETA_V] = eta_v
+    y[lay.Y_PAMB_KPA] = pamb
+    y[lay.Y_TAMB_K] = tamb
+    y[lay.Y_MISFIRE] = 1.0 if (afi <= 0.0 and w > 0.0) else 0.0
+    y[lay.Y_STALLED] = float(st.flags[F_STALLED])
+    y[lay.Y_CRANK_DEG] = x[X_CRANK_DEG]
+    return d_w, d_pman, d_xegr, d_fs1
+
+
+@njit(cache=True)
+def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
+    """Fill ``y`` at the current state without advancing it (``y[Y_TIME_S]`` = current time).
+
+    It writes the current sample into the delay lines (the same one the next ``step`` writes).
+    """
+    _evaluate(st, p, u, dt_s, y)
+    return lay.STATUS_STALLED if st.flags[F_STALLED] != 0 else lay.STATUS_OK
+
+
+@njit(cache=True)
+def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
+    """Advance the plant one explicit-Euler step of ``dt_s`` seconds and fill every ``y[Y_*]``.
+
+    :param u: float64[::1] (N_U,) inputs, indexed by ``layout.U_*``.
+    :param y: float64[::1] (N_Y,) outputs, indexed by ``layout.Y_*``; states after the step.
+    :return: ``STATUS_OK``; ``STATUS_STALLED`` while the speed is held at zero;
+        ``STATUS_NONFINITE`` / ``STATUS_PRESSURE_RANGE`` if the new state would be non-finite or
+        MAP would leave [min_map_kpa, max_map_kpa] (the step is then not committed).
+    """
+    x = st.x
+    d_w, d_pman, d_xegr, d_fs1 = _evaluate(st, p, u, dt_s, y)
+    w_new = x[X_SPEED_RAD_S] + dt_s * d_w
+    p_new = x[X_MAP_KPA] + dt_s * d_pman
+    xe_new = x[X_EGR_FRACTION] + dt_s * d_xegr
+    fs_new = x[X_FUEL_SLOW_KG_S] + dt_s * d_fs1
+    if not (
+        math.isfinite(w_new) and math.isfinite(p_new) and math.isfinite(xe_new)
+        and math.isfinite(fs_new)
+    ):
+        return lay.STATUS_NONFINITE
+    if p_new < p.min_map_kpa or p_new > p.max_map_kpa:
+        return lay.STATUS_PRESSURE_RANGE
+    status = lay.STATUS_OK
+    if w_new <= 0.0:
+        # a stalled engine stops; it does not run backwards (a restart sets the speed from outside)
+        w_new = 0.0
+        st.flags[F_STALLED] = 1
+        status = lay.STATUS_STALLED
+    else:
+        st.flags[F_STALLED] = 0
+    x[X_CRANK_DEG] += dt_s * x[X_SPEED_RAD_S] * 180.0 / math.pi
+    x[X_SPEED_RAD_S] = w_new
+    x[X_MAP_KPA] = p_new
+    x[X_EGR_FRACTION] = min(max(xe_new, 0.0), 1.0)
+    x[X_FUEL_SLOW_KG_S] = max(fs_new, 0.0)
+    x[X_TIME_S] += dt_s
+    y[lay.Y_TIME_S] = x[X_TIME_S]
+    y[lay.Y_SPEED_RAD_S] = w_new
+    y[lay.Y_SPEED_RPM] = w_new * 30.0 / math.pi
+    y[lay.Y_MAP_KPA] = p_new
+    y[lay.Y_X_EGR] = x[X_EGR_FRACTION]
+    y[lay.Y_M_FILM_KG] = p.tau_film_s * x[X_FUEL_SLOW_KG_S]
+    y[lay.Y_STALLED] = float(st.flags[F_STALLED])
+    y[lay.Y_CRANK_DEG] = x[X_CRANK_DEG]
+    return status
+
+
+@njit(cache=True)
+def run(
+    st: EngineState,
+    p: EngineParams,
+    u_rows: np.ndarray,
+    dt_s: float,
+    record_every: int,
+    y_rec: np.ndarray,
+) -> tuple[int, int, int]:
+    """Run ``u_rows.shape[0]`` steps, input row k for step k, recording ``y`` every ``record_every``.
+
+    :param u_rows: float64[:, ::1] (n_steps, N_U).
+    :param y_rec: float64[:, ::1] (>= n_steps // record_every, N_Y), filled after every
+        ``record_every``-th step.
+    :return: (status, steps_done, rows_written). Stops at the first NONFINITE or PRESSURE_RANGE
+        status; a stall is reported as the status but the run continues.
+    """
+    y = np.empty(lay.N_Y)
+    status = lay.STATUS_OK
+    rows = 0
+    n = u_rows.shape[0]
+    for k in range(n):
+        s = step(st, p, u_rows[k], dt_s, y)
+        if s == lay.STATUS_NONFINITE or s == lay.STATUS_PRESSURE_RANGE:
+            return s, k, rows
+        if s != lay.STATUS_OK:
+            status = s
+        if (k + 1) % record_every == 0 and rows < y_rec.shape[0]:
+            y_rec[rows, :] = y
+            rows += 1
+    return status, n, rows
+
+
+__all__ = [
+    "AF_NO_FUEL",
+    "F_STALLED",
+    "MIN_HISTORY_SPEED_RPM",
+    "N_H",
+    "N_X",
+    "X_CRANK_DEG",
+    "X_EGR_FRACTION",
+    "X_FUEL_SLOW_KG_S",
+    "X_MAP_KPA",
+    "X_SPEED_RAD_S",
+    "X_TIME_S",
+    "EngineState",
+    "evaluate",
+    "history_seconds",
+    "new_state",
+    "run",
+    "step",
+]
