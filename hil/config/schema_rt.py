@@ -1,7 +1,41 @@
-"""Schema of the ``realtime`` section: scheduler, overrun policy and robust I/O (owned by ``hil/rt``)."""
+"""Schema of the ``realtime`` section: scheduler, overrun policy and robust I/O (owned by ``hil/rt``).
+
+The keys are documented beside their defaults in ``configs/v6_3800.yaml``; cross-field limits
+(spin window below the period, ring at least one tick) are checked by
+:meth:`hil.rt.settings.RtSettings.from_config`.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-REALTIME: dict[str, Any] = {}
+from hil.config.fields import Choice, Flag, Int, Num
+
+REALTIME: dict[str, Any] = {
+    "period_s": Num(1e-5, 1.0, unit="s"),
+    "spin_window_s": Num(0.0, 0.1, unit="s"),
+    "overrun_policy": {
+        "mode": Choice(("catchup", "skip")),
+        "max_catchup_steps": Int(0, 1000),
+        "on_violation": Choice(("stop", "resync")),
+    },
+    "startup_ticks": Int(0, 10_000_000),
+    "sched_fifo": Flag(),
+    "priority": Int(1, 99),
+    "cpu": Int(-1, 4095),
+    "mlockall": Flag(),
+    "cpu_dma_latency": Flag(),
+    "timer_slack": Flag(),
+    "record_ticks": Int(1, 50_000_000),
+    "histogram_range_us": Int(10, 100_000, unit="us"),
+    "overflow_ticks_kept": Int(0, 1_000_000),
+    "worst_ticks": Int(1, 1000),
+    "command_timeout_s": Num(0.0, 10.0, unit="s", lo_open=True),
+    "max_rx_frames_per_tick": Int(1, 10_000),
+    "fail_safe": {
+        "spark_adv_deg": Num(-30.0, 70.0, unit="deg BTDC"),
+        "iac_pct": Num(0.0, 100.0, unit="%"),
+        "egr_pct": Num(0.0, 100.0, unit="%"),
+        "injectors_off": Flag(),
+    },
+}

@@ -1,0 +1,138 @@
+"""Typed, frozen settings of the real-time loop, built from the validated ``realtime`` section."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from hil.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class FailSafe:
+    """Actuator values the target applies while ECU commands time out."""
+
+    spark_adv_deg: float = 10.0
+    iac_pct: float = 32.5
+    egr_pct: float = 0.0
+    injectors_off: bool = True
+
+
+@dataclass(frozen=True)
+class RtSettings:
+    """Everything the scheduler, the privileges and the recorder need (``realtime`` section).
+
+    Times are given in seconds in the configuration and exposed in integer nanoseconds through
+    :attr:`period_ns` and :attr:`spin_window_ns`, which the loop uses.
+    """
+
+    period_s: float = 5e-4
+    spin_window_s: float = 1e-4
+    #: ``catchup``: skip missed ticks' I/O and run the model ``1 + missed`` steps (bounded);
+    #: ``skip``: cyclictest-style, missed ticks are skipped for the model too (steps are lost)
+    overrun_mode: str = "catchup"
+    max_catchup_steps: int = 4
+    #: what to do when more releases were missed than ``max_catchup_steps``: ``stop`` or ``resync``
+    on_violation: str = "resync"
+    startup_ticks: int = 2000
+    sched_fifo: bool = True
+    priority: int = 80
+    cpu: int = -1
+    mlockall: bool = True
+    cpu_dma_latency: bool = True
+    timer_slack: bool = True
+    record_ticks: int = 1_200_000
+    histogram_range_us: int = 2000
+    overflow_ticks_kept: int = 1000
+    worst_ticks: int = 10
+    command_timeout_s: float = 0.015
+    max_rx_frames_per_tick: int = 16
+    fail_safe: FailSafe = field(default_factory=FailSafe)
+
+    def __post_init__(self) -> None:
+        if not self.period_s > 0.0:
+            raise ConfigError(f"realtime.period_s: expected > 0 s, got {self.period_s!r}")
+        if not 0.0 <= self.spin_window_s < self.period_s:
+            raise ConfigError(
+                f"realtime.spin_window_s: expected >= 0 and < period_s ({self.period_s:g} s), "
+                f"got {self.spin_window_s!r}"
+            )
+        if self.overrun_mode not in ("catchup", "skip"):
+            raise ConfigError(
+                f"realtime.overrun_policy.mode: expected catchup or skip, got {self.overrun_mode!r}"
+            )
+        if self.on_violation not in ("stop", "resync"):
+            raise ConfigError(
+                "realtime.overrun_policy.on_violation: expected stop or resync, "
+                f"got {self.on_violation!r}"
+            )
+        if self.max_catchup_steps < 0:
+            raise ConfigError(
+                "realtime.overrun_policy.max_catchup_steps: expected >= 0, "
+                f"got {self.max_catchup_steps!r}"
+            )
+        if self.record_ticks < 1 or self.worst_ticks < 1 or self.histogram_range_us < 1:
+            raise ConfigError(
+                "realtime.record_ticks, worst_ticks, histogram_range_us: expected >= 1, got "
+                f"{self.record_ticks}, {self.worst_ticks}, {self.histogram_range_us}"
+            )
+
+    @property
+    def period_ns(self) -> int:
+        """The tick period in integer nanoseconds."""
+        return round(self.period_s * 1e9)
+
+    @property
+    def spin_window_ns(self) -> int:
+        """The spin window W in integer nanoseconds."""
+        return round(self.spin_window_s * 1e9)
+
+    @classmethod
+    def from_config(cls, section: Mapping[str, Any]) -> RtSettings:
+        """Build from the validated ``realtime`` section (``cfg["realtime"]``) or a full ``Config``.
+
+        :raises ConfigError: when a cross-field limit is broken (spin window not below the period).
+        """
+        tree = section
+        if "realtime" in section and "period_s" not in section:
+            tree = section["realtime"]
+        try:
+            policy = tree["overrun_policy"]
+            fail = tree["fail_safe"]
+            return cls(
+                period_s=float(tree["period_s"]),
+                spin_window_s=float(tree["spin_window_s"]),
+                overrun_mode=str(policy["mode"]),
+                max_catchup_steps=int(policy["max_catchup_steps"]),
+                on_violation=str(policy["on_violation"]),
+                startup_ticks=int(tree["startup_ticks"]),
+                sched_fifo=bool(tree["sched_fifo"]),
+                priority=int(tree["priority"]),
+                cpu=int(tree["cpu"]),
+                mlockall=bool(tree["mlockall"]),
+                cpu_dma_latency=bool(tree["cpu_dma_latency"]),
+                timer_slack=bool(tree["timer_slack"]),
+                record_ticks=int(tree["record_ticks"]),
+                histogram_range_us=int(tree["histogram_range_us"]),
+                overflow_ticks_kept=int(tree["overflow_ticks_kept"]),
+                worst_ticks=int(tree["worst_ticks"]),
+                command_timeout_s=float(tree["command_timeout_s"]),
+                max_rx_frames_per_tick=int(tree["max_rx_frames_per_tick"]),
+                fail_safe=FailSafe(
+                    spark_adv_deg=float(fail["spark_adv_deg"]),
+                    iac_pct=float(fail["iac_pct"]),
+                    egr_pct=float(fail["egr_pct"]),
+                    injectors_off=bool(fail["injectors_off"]),
+                ),
+            )
+        except KeyError as err:
+            raise ConfigError(f"realtime: missing key {err.args[0]!r}") from err
+
+    def without_privileges(self) -> RtSettings:
+        """A copy with every privilege request off (tests, unprivileged benchmarks)."""
+        from dataclasses import replace
+
+        return replace(
+            self, sched_fifo=False, cpu=-1, mlockall=False, cpu_dma_latency=False, timer_slack=False
+        )
