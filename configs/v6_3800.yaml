@@ -193,4 +193,31 @@ sensors: {}
 ecu: {}
 
 # --- realtime: owned by hil/rt and the target (schema in hil/config/schema_rt.py) ---
-realtime: {}
+realtime:
+  period_s: 0.0005                 # tick period P; releases are absolute, r_k = t0 + k*P
+  spin_window_s: 1.0e-4            # W: coarse sleep to r - W, then spin (realtime.md 4: >= p99 of sleep latency)
+  overrun_policy:
+    mode: catchup                  # catchup: skip missed ticks' I/O, run the model 1 + missed steps; skip: cyclictest-style
+    max_catchup_steps: 4           # more missed releases than this is a real-time violation
+    # resync (default): jump the schedule, count the violation and mark the run invalid in the report.
+    # On a general-purpose PC host stalls of 2-130 ms happen (realtime.md 3); stopping would end almost
+    # every 10-minute run and leave the ECU without frames. Use stop for acceptance runs (dSPACE/SLRT).
+    on_violation: resync
+  startup_ticks: 2000              # first N executed ticks (1 s) reported apart, like SLRT's startup duration
+  sched_fifo: true                 # each privilege is tried only when enabled; refusals are reported, never fatal
+  priority: 80                     # SCHED_FIFO priority (avoid 99: migration/watchdog level)
+  cpu: -1                          # pin the loop to this CPU; -1 = no pinning
+  mlockall: true                   # mlockall(MCL_CURRENT|MCL_FUTURE)
+  cpu_dma_latency: true            # hold /dev/cpu_dma_latency = 0 open during the run
+  timer_slack: true                # PR_SET_TIMERSLACK 1 ns (SCHED_OTHER sleeps otherwise overshoot ~50 us)
+  record_ticks: 1200000            # per-tick ring: 10 min at 2 kHz (12 int64 fields, 115 MB); older ticks roll off
+  histogram_range_us: 2000         # 1 us bins up to this, plus an overflow count
+  overflow_ticks_kept: 1000        # tick numbers of histogram overflows kept (bounded list)
+  worst_ticks: 10                  # ticks with the largest response time kept with all their phase times
+  command_timeout_s: 0.015         # no valid ECU command for 3 command periods -> fail-safe
+  max_rx_frames_per_tick: 16       # bound on frames drained per tick (the rest wait for the next tick)
+  fail_safe:                       # actuator values applied while the ECU commands time out
+    spark_adv_deg: 10.0
+    iac_pct: 32.5
+    egr_pct: 0.0
+    injectors_off: true
