@@ -187,7 +187,53 @@ disturbances:
   vacuum_leak_area_m2: 0.0         # unmetered air into the manifold (adds to engine.throttle.extra_leak_area_m2)
 
 # --- sensors: owned by hil/io (schema in hil/config/schema_io.py) ---
-sensors: {}
+sensors:                           # spec/model.md F (the paper's sensspec.m); raw counts travel on CAN
+  adc:
+    vref_v: 5.0                    # q = vref / (2^bits - 1)
+    noise: true                    # dither n ~ U(-q/2, q/2) before quantisation (the paper's +-1/2 LSB)
+  map:                             # V = 0.25 + 4.5 (P - 10)/95: 10-105 kPa in 0.25-4.75 V; 1 LSB = 0.414 kPa
+    tau_s: 0.002
+    p_lo_kpa: 10.0
+    p_hi_kpa: 105.0
+    v_lo_v: 0.25
+    v_hi_v: 4.75
+    adc_bits: 8
+  baro:                            # same ADC and transfer as the MAP sensor; no lag
+    tau_s: 0.0
+    p_lo_kpa: 10.0
+    p_hi_kpa: 105.0
+    v_lo_v: 0.25
+    v_hi_v: 4.75
+    adc_bits: 8
+  maf:                             # hot wire: V = 1 + 4 sqrt(mdot / 0.25 kg/s), AMStau = 5 ms (paper)
+    tau_s: 0.005
+    v_zero_v: 1.0
+    v_span_v: 4.0
+    full_scale_kg_s: 0.25
+    adc_bits: 8
+    linearised_lsb_g_s: 0.01       # MassAirFlow: the quantised voltage converted back to g/s
+  tps:                             # V = 0.5 + 4 alpha/90, 10 bits (paper)
+    angle_lo_deg: 0.0
+    angle_hi_deg: 90.0
+    v_lo_v: 0.5
+    v_hi_v: 4.5
+    adc_bits: 10
+  speed:
+    mode: exact                    # or firing_average: mean speed over the last firing interval, held
+    firing_interval_deg: 120.0     # V6: 720/6
+    lsb_rpm: 0.25
+  ego:                             # switching zirconia sensor on y[af_exh] (already delayed by the plant)
+    mix_tau_s: 0.05                # exhaust mixing
+    lean_to_rich_tau_s: 0.05
+    rich_to_lean_tau_s: 0.07
+    v_lean_v: 0.1                  # V_static = v_lean + (v_rich - v_lean)/(1 + exp(slope (lambda - 1)))
+    v_rich_v: 0.9
+    slope_per_lambda: 150.0
+    adc_bits: 8
+  temperature:                     # manifold, coolant, ambient: digital, 1 K steps from -40 degC (DBC)
+    tau_s: 0.0
+    lsb_k: 1.0
+    offset_degc: -40.0
 
 # --- ecu: owned by hil/ecu (schema in hil/config/schema_ecu.py) ---
 ecu: {}

@@ -1,0 +1,308 @@
+"""Sensor dynamics and ADC as Numba kernels: the part of the boundary a runner fuses with the plant.
+
+Two kernels, both allocation-free and deterministic (noise is drawn outside and passed in, the
+QuantEcon way):
+
+- :func:`sensor_step` advances the sensor state ``ss`` by one step from the plant outputs ``y``
+  (indices of :mod:`hil.engine.layout`): first-order lags (MAP, baro, hot-wire AMS, temperatures),
+  the switching EGO sensor (mixing lag, static characteristic, asymmetric response), the speed
+  measurement, and the analog sensor voltages.
+- :func:`adc_counts` turns the voltages into ADC codes ``round(v/q + n)``, ``q = vref/(2^bits-1)``,
+  ``n ~ U(-1/2, 1/2)`` LSB, and the digital signals into their raw CAN values.
+
+The lags use the exact discretisation of ``dx/dt = (u - x)/tau`` for a held input,
+``x += (u - x)(1 - exp(-dt/tau))``: stable for any step and equal to the analytic step response at
+the sample instants, so results do not depend on the plant's step size.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Final, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from hil.engine.layout import (
+    Y_AF_EXH,
+    Y_MAP_KPA,
+    Y_MDOT_AI_KG_S,
+    Y_PAMB_KPA,
+    Y_SPEED_RAD_S,
+    Y_TAMB_K,
+    Y_THROTTLE_DEG,
+    Y_TMAN_K,
+)
+
+# ---- sensor state ss (float64[::1], length N_S) ------------------------------------------------
+S_MAP_KPA: Final = 0  # lagged manifold pressure seen by the MAP sensor
+S_BARO_KPA: Final = 1
+S_MAF_KG_S: Final = 2  # lagged air flow seen by the hot wire (gain error included)
+S_TMAN_K: Final = 3
+S_TCOOL_K: Final = 4
+S_TAMB_K: Final = 5
+S_EGO_LAMBDA: Final = 6  # lambda after exhaust mixing
+S_EGO_V: Final = 7  # analog EGO voltage
+S_SPEED_RPM: Final = 8  # measured speed (exact, or the held firing-interval mean)
+S_THROTTLE_DEG: Final = 9
+S_CRANK_DEG: Final = 10  # crank angle since the last firing event (firing_average mode)
+S_TIME_S: Final = 11  # the sensor model's own clock
+S_EVENT_TIME_S: Final = 12  # time of the last firing event
+S_MAP_V: Final = 13  # analog voltages at the ADC inputs
+S_BARO_V: Final = 14
+S_MAF_V: Final = 15
+S_TPS_V: Final = 16
+N_S: Final = 17
+
+# ---- raw CAN values (int64[::1], length N_C), one per DBC sensor signal --------------------------
+C_MAP: Final = 0
+C_BARO: Final = 1
+C_MAF_V: Final = 2
+C_TPS: Final = 3
+C_EGO: Final = 4
+C_MAF: Final = 5  # MassAirFlow, linearised: raw = round(mdot(v_q) / lsb)
+C_SPEED: Final = 6
+C_TMAN: Final = 7
+C_TCOOL: Final = 8
+C_TAMB: Final = 9
+N_C: Final = 10
+
+#: DBC signal name of each raw value, index C_*
+SIGNAL_NAMES: Final = (
+    "ManifoldPressure",
+    "BaroPressure",
+    "MafSensorVoltage",
+    "ThrottlePosition",
+    "EgoVoltage",
+    "MassAirFlow",
+    "EngineSpeed",
+    "ManifoldTemp",
+    "CoolantTemp",
+    "AmbientTemp",
+)
+
+#: ADC channels: the noise vector has one entry per channel, in this order (N_ADC entries)
+A_MAP: Final = 0
+A_BARO: Final = 1
+A_MAF: Final = 2
+A_TPS: Final = 3
+A_EGO: Final = 4
+N_ADC: Final = 5
+
+F64Array = npt.NDArray[np.float64]
+I64Array = npt.NDArray[np.int64]
+
+_RAD_S_TO_RPM: Final = 30.0 / math.pi
+_RAD_TO_DEG: Final = 180.0 / math.pi
+_ZERO_C_K: Final = 273.15
+_EXP_MAX: Final = 700.0  # exp(700) ~ 1e304: the EGO characteristic saturates without overflow
+
+
+class SensorParams(NamedTuple):
+    """Parameters of :func:`sensor_step` and :func:`adc_counts`, all floats (one Numba type)."""
+
+    map_tau_s: float
+    map_p_lo_kpa: float
+    map_v_lo_v: float
+    map_v_per_kpa: float
+    baro_tau_s: float
+    baro_p_lo_kpa: float
+    baro_v_lo_v: float
+    baro_v_per_kpa: float
+    maf_tau_s: float
+    maf_v_zero_v: float
+    maf_v_span_v: float
+    maf_full_scale_kg_s: float
+    maf_gain: float  # disturbances.maf_gain_scale: the meter reads gain * true flow
+    maf_lsb_g_s: float
+    tps_angle_lo_deg: float
+    tps_v_lo_v: float
+    tps_v_per_deg: float
+    speed_average: float  # 1.0: firing-interval mean, 0.0: exact
+    firing_interval_deg: float
+    speed_lsb_rpm: float
+    ego_mix_tau_s: float
+    ego_tau_lean_to_rich_s: float
+    ego_tau_rich_to_lean_s: float
+    ego_v_lean_v: float
+    ego_v_rich_v: float
+    ego_slope: float
+    af_stoich: float
+    temp_tau_s: float
+    temp_lsb_k: float
+    temp_offset_degc: float
+    coolant_k: float
+    q_map_v: float  # ADC LSB of each channel, vref / (2^bits - 1)
+    q_baro_v: float
+    q_maf_v: float
+    q_tps_v: float
+    q_ego_v: float
+    max_map: float  # largest ADC code of each channel, 2^bits - 1
+    max_baro: float
+    max_maf: float
+    max_tps: float
+    max_ego: float
+
+
+@njit(cache=True)
+def _lag_gain(dt_s: float, tau_s: float) -> float:
+    """The exact first-order-hold gain 1 - exp(-dt/tau); 1 (no lag) when tau is 0."""
+    if tau_s <= 0.0:
+        return 1.0
+    return 1.0 - math.exp(-dt_s / tau_s)
+
+
+@njit(cache=True)
+def ego_static_v(lam: float, v_lean: float, v_rich: float, slope: float) -> float:
+    """The switching EGO characteristic: v_rich well below lambda 1, v_lean well above it."""
+    arg = slope * (lam - 1.0)
+    arg = min(max(arg, -_EXP_MAX), _EXP_MAX)
+    return v_lean + (v_rich - v_lean) / (1.0 + math.exp(arg))
+
+
+@njit(cache=True)
+def maf_flow_kg_s(v: float, v_zero: float, v_span: float, full_scale_kg_s: float) -> float:
+    """Inverse hot-wire transfer: the flow the ECU reads from voltage v (0 below v_zero)."""
+    if v <= v_zero:
+        return 0.0
+    r = (v - v_zero) / v_span
+    return full_scale_kg_s * r * r
+
+
+@njit(cache=True)
+def _measure_speed(ss: F64Array, sp: SensorParams, w_rad_s: float, dt_s: float) -> None:
+    rpm_exact = w_rad_s * _RAD_S_TO_RPM
+    t_end = ss[S_TIME_S] + dt_s
+    if sp.speed_average <= 0.0:
+        ss[S_SPEED_RPM] = rpm_exact
+        ss[S_TIME_S] = t_end
+        return
+    interval = sp.firing_interval_deg
+    rate_deg_s = max(w_rad_s, 0.0) * _RAD_TO_DEG
+    theta = ss[S_CRANK_DEG]
+    t = ss[S_TIME_S]
+    # crank angle grows linearly within a step (w held): find every firing event in it exactly
+    while rate_deg_s > 0.0 and theta + rate_deg_s * (t_end - t) >= interval:
+        t += (interval - theta) / rate_deg_s
+        period_s = t - ss[S_EVENT_TIME_S]
+        if period_s > 0.0:
+            ss[S_SPEED_RPM] = interval / period_s / 6.0  # deg/s -> rpm
+        ss[S_EVENT_TIME_S] = t
+        theta = 0.0
+    ss[S_CRANK_DEG] = theta + rate_deg_s * (t_end - t)
+    ss[S_TIME_S] = t_end
+    # no event for longer than the last period: the mean speed can only be lower (a stalling
+    # engine reads towards 0 instead of holding its last value)
+    since_s = t_end - ss[S_EVENT_TIME_S]
+    if since_s > 0.0:
+        ss[S_SPEED_RPM] = min(ss[S_SPEED_RPM], interval / since_s / 6.0)
+
+
+@njit(cache=True)
+def sensor_step(ss: F64Array, sp: SensorParams, y: F64Array, dt_s: float) -> None:
+    """Advance the sensor state by ``dt_s`` from the plant outputs of this step.
+
+    :param ss: ndarray(float64, ndim=1), length N_S, the sensor state (indices S_*), updated.
+    :param sp: :class:`SensorParams`.
+    :param y: ndarray(float64, ndim=1), the plant outputs (indices Y_* of hil.engine.layout).
+    :param dt_s: step, s; 0 only recomputes the voltages.
+
+    Notes: jit-compiled by Numba; no allocation.
+    """
+    a = _lag_gain(dt_s, sp.map_tau_s)
+    ss[S_MAP_KPA] += a * (y[Y_MAP_KPA] - ss[S_MAP_KPA])
+    a = _lag_gain(dt_s, sp.baro_tau_s)
+    ss[S_BARO_KPA] += a * (y[Y_PAMB_KPA] - ss[S_BARO_KPA])
+    a = _lag_gain(dt_s, sp.maf_tau_s)
+    ss[S_MAF_KG_S] += a * (sp.maf_gain * y[Y_MDOT_AI_KG_S] - ss[S_MAF_KG_S])
+    a = _lag_gain(dt_s, sp.temp_tau_s)
+    ss[S_TMAN_K] += a * (y[Y_TMAN_K] - ss[S_TMAN_K])
+    ss[S_TCOOL_K] += a * (sp.coolant_k - ss[S_TCOOL_K])
+    ss[S_TAMB_K] += a * (y[Y_TAMB_K] - ss[S_TAMB_K])
+    ss[S_THROTTLE_DEG] = y[Y_THROTTLE_DEG]
+
+    a = _lag_gain(dt_s, sp.ego_mix_tau_s)
+    ss[S_EGO_LAMBDA] += a * (y[Y_AF_EXH] / sp.af_stoich - ss[S_EGO_LAMBDA])
+    v_static = ego_static_v(ss[S_EGO_LAMBDA], sp.ego_v_lean_v, sp.ego_v_rich_v, sp.ego_slope)
+    # a rising voltage is a lean-to-rich transition, which zirconia cells make faster
+    if v_static > ss[S_EGO_V]:
+        a = _lag_gain(dt_s, sp.ego_tau_lean_to_rich_s)
+    else:
+        a = _lag_gain(dt_s, sp.ego_tau_rich_to_lean_s)
+    ss[S_EGO_V] += a * (v_static - ss[S_EGO_V])
+
+    _measure_speed(ss, sp, y[Y_SPEED_RAD_S], dt_s)
+
+    ss[S_MAP_V] = sp.map_v_lo_v + sp.map_v_per_kpa * (ss[S_MAP_KPA] - sp.map_p_lo_kpa)
+    ss[S_BARO_V] = sp.baro_v_lo_v + sp.baro_v_per_kpa * (ss[S_BARO_KPA] - sp.baro_p_lo_kpa)
+    flow_ratio = max(ss[S_MAF_KG_S], 0.0) / sp.maf_full_scale_kg_s
+    ss[S_MAF_V] = sp.maf_v_zero_v + sp.maf_v_span_v * math.sqrt(flow_ratio)
+    ss[S_TPS_V] = sp.tps_v_lo_v + sp.tps_v_per_deg * (ss[S_THROTTLE_DEG] - sp.tps_angle_lo_deg)
+
+
+@njit(cache=True)
+def sensor_reset(ss: F64Array, sp: SensorParams, y: F64Array) -> None:
+    """Put every lag at the steady value of ``y`` (the state a long hold of ``y`` reaches).
+
+    :param ss: ndarray(float64, ndim=1), length N_S, overwritten.
+    """
+    ss[S_MAP_KPA] = y[Y_MAP_KPA]
+    ss[S_BARO_KPA] = y[Y_PAMB_KPA]
+    ss[S_MAF_KG_S] = sp.maf_gain * y[Y_MDOT_AI_KG_S]
+    ss[S_TMAN_K] = y[Y_TMAN_K]
+    ss[S_TCOOL_K] = sp.coolant_k
+    ss[S_TAMB_K] = y[Y_TAMB_K]
+    lam = y[Y_AF_EXH] / sp.af_stoich
+    ss[S_EGO_LAMBDA] = lam
+    ss[S_EGO_V] = ego_static_v(lam, sp.ego_v_lean_v, sp.ego_v_rich_v, sp.ego_slope)
+    rpm = max(y[Y_SPEED_RAD_S], 0.0) * _RAD_S_TO_RPM
+    ss[S_SPEED_RPM] = rpm
+    # a firing event at t = 0: the first measured period starts now
+    ss[S_CRANK_DEG] = 0.0
+    ss[S_TIME_S] = 0.0
+    ss[S_EVENT_TIME_S] = 0.0
+    sensor_step(ss, sp, y, 0.0)
+
+
+@njit(cache=True)
+def _code(v: float, q: float, max_code: float, noise_lsb: float) -> int:
+    c = math.floor(v / q + noise_lsb + 0.5)
+    return int(min(max(c, 0.0), max_code))
+
+
+@njit(cache=True)
+def _digital(value: float, lsb: float) -> int:
+    return int(max(math.floor(value / lsb + 0.5), 0.0))
+
+
+@njit(cache=True)
+def adc_counts(
+    ss: F64Array, sp: SensorParams, noise_lsb: F64Array, counts: I64Array
+) -> None:
+    """Sample the ADC and the digital inputs into the raw CAN values.
+
+    :param ss: ndarray(float64, ndim=1), length N_S, the sensor state.
+    :param sp: :class:`SensorParams`.
+    :param noise_lsb: ndarray(float64, ndim=1), length N_ADC, dither in LSB per ADC channel
+        (U(-1/2, 1/2), or zeros for no noise), index A_*.
+    :param counts: ndarray(int64, ndim=1), length N_C, written: raw value per DBC signal, index C_*.
+
+    Notes: jit-compiled by Numba; no allocation. ADC codes saturate at 0 and 2^bits - 1.
+    """
+    counts[C_MAP] = _code(ss[S_MAP_V], sp.q_map_v, sp.max_map, noise_lsb[A_MAP])
+    counts[C_BARO] = _code(ss[S_BARO_V], sp.q_baro_v, sp.max_baro, noise_lsb[A_BARO])
+    maf_code = _code(ss[S_MAF_V], sp.q_maf_v, sp.max_maf, noise_lsb[A_MAF])
+    counts[C_MAF_V] = maf_code
+    counts[C_TPS] = _code(ss[S_TPS_V], sp.q_tps_v, sp.max_tps, noise_lsb[A_TPS])
+    counts[C_EGO] = _code(ss[S_EGO_V], sp.q_ego_v, sp.max_ego, noise_lsb[A_EGO])
+    # the ECU linearises the quantised voltage: MassAirFlow carries that, not the true flow
+    mdot = maf_flow_kg_s(
+        maf_code * sp.q_maf_v, sp.maf_v_zero_v, sp.maf_v_span_v, sp.maf_full_scale_kg_s
+    )
+    counts[C_MAF] = _digital(mdot * 1000.0, sp.maf_lsb_g_s)
+    counts[C_SPEED] = _digital(ss[S_SPEED_RPM], sp.speed_lsb_rpm)
+    off_k = sp.temp_offset_degc + _ZERO_C_K
+    counts[C_TMAN] = _digital(ss[S_TMAN_K] - off_k, sp.temp_lsb_k)
+    counts[C_TCOOL] = _digital(ss[S_TCOOL_K] - off_k, sp.temp_lsb_k)
+    counts[C_TAMB] = _digital(ss[S_TAMB_K] - off_k, sp.temp_lsb_k)
