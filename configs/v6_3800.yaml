@@ -236,7 +236,115 @@ sensors:                           # spec/model.md F (the paper's sensspec.m); r
     offset_degc: -40.0
 
 # --- ecu: owned by hil/ecu (schema in hil/config/schema_ecu.py) ---
-ecu: {}
+# The reference ECU's OWN calibration: its beliefs about the engine are copies of the plant's values
+# (spec/model.md), kept separate so an ECU can be mis-calibrated against the engine on purpose.
+# Defaults reproduce the paper's baseline controller (model.md G): AMS fuelling, spark at MBT, EGR
+# off, no transient compensation, no EGO trim; the IAC is held at 52 counts (32.5 %) whenever the
+# throttle is open, and the idle-speed PI runs only at closed throttle.
+ecu:
+  period_s: 0.005                  # controller step (paper deltaT); ECU_Command goes out every step
+  fuel_mode: ams                   # ams: MAF/target_af | speed-density: C1*w*eta_v(N,MAP)*MAP/Tman/target_af
+  engine:
+    displacement_m3: 3.8e-3        # the ECU's copy of Veng (speed-density C1)
+    cylinders: 6                   # sequential injection: one pulse per cylinder per cycle
+    gas_constant_j_kg_k: 287.0
+  fuel:
+    target_af: 14.6                # AFdes
+    min_speed_rpm: 100.0           # below this there is no usable crank signal: no fuel
+    rev_limit_rpm: 7000.0          # fuel cut above, resumes below rev_limit - hysteresis
+    rev_limit_hysteresis_rpm: 200.0
+    volumetric_efficiency:         # eta_v(N, MAP), a copy of the plant's table (model.md b3)
+      speed_rpm: [0, 500, 1000, 1500, 2000, 2500, 3000, 3500, 4000, 4500, 5000, 5500, 6000, 6500, 7000]
+      map_kpa: [10, 15, 20, 25, 30, 40, 50, 60, 70, 80, 90, 100, 105]
+      values:
+        - [0.2732, 0.418, 0.4973, 0.5482, 0.584, 0.6315, 0.6619, 0.6834, 0.6993, 0.7118, 0.7218, 0.73, 0.7336]   # 0 rpm
+        - [0.2732, 0.418, 0.4973, 0.5482, 0.584, 0.6315, 0.6619, 0.6834, 0.6993, 0.7118, 0.7218, 0.73, 0.7336]   # 500 rpm
+        - [0.2956, 0.4523, 0.5382, 0.5933, 0.632, 0.6834, 0.7164, 0.7395, 0.7568, 0.7703, 0.7811, 0.79, 0.7939]   # 1000 rpm
+        - [0.3143, 0.481, 0.5723, 0.6308, 0.672, 0.7266, 0.7617, 0.7863, 0.8047, 0.819, 0.8305, 0.84, 0.8441]   # 1500 rpm
+        - [0.3255, 0.4982, 0.5927, 0.6534, 0.696, 0.7526, 0.7889, 0.8144, 0.8335, 0.8483, 0.8602, 0.87, 0.8743]   # 2000 rpm
+        - [0.3312, 0.5067, 0.6029, 0.6646, 0.708, 0.7656, 0.8025, 0.8285, 0.8478, 0.8629, 0.875, 0.885, 0.8894]   # 2500 rpm
+        - [0.3349, 0.5125, 0.6097, 0.6721, 0.716, 0.7742, 0.8116, 0.8378, 0.8574, 0.8727, 0.8849, 0.895, 0.8994]   # 3000 rpm
+        - [0.3368, 0.5153, 0.6132, 0.6759, 0.72, 0.7785, 0.8161, 0.8425, 0.8622, 0.8775, 0.8899, 0.9, 0.9044]   # 3500 rpm
+        - [0.3349, 0.5125, 0.6097, 0.6721, 0.716, 0.7742, 0.8116, 0.8378, 0.8574, 0.8727, 0.8849, 0.895, 0.8994]   # 4000 rpm
+        - [0.3293, 0.5039, 0.5995, 0.6609, 0.704, 0.7612, 0.798, 0.8238, 0.843, 0.858, 0.8701, 0.88, 0.8843]   # 4500 rpm
+        - [0.3181, 0.4867, 0.5791, 0.6384, 0.68, 0.7353, 0.7708, 0.7957, 0.8143, 0.8288, 0.8404, 0.85, 0.8542]   # 5000 rpm
+        - [0.3031, 0.4638, 0.5518, 0.6083, 0.648, 0.7007, 0.7345, 0.7582, 0.776, 0.7898, 0.8009, 0.81, 0.814]   # 5500 rpm
+        - [0.2881, 0.4409, 0.5246, 0.5783, 0.616, 0.6661, 0.6982, 0.7208, 0.7377, 0.7508, 0.7613, 0.77, 0.7738]   # 6000 rpm
+        - [0.2732, 0.418, 0.4973, 0.5482, 0.584, 0.6315, 0.6619, 0.6834, 0.6993, 0.7118, 0.7218, 0.73, 0.7336]   # 6500 rpm
+        - [0.2582, 0.3951, 0.4701, 0.5182, 0.552, 0.5969, 0.6257, 0.6459, 0.661, 0.6728, 0.6822, 0.69, 0.6934]   # 7000 rpm
+    transient:                     # inverse wall-wetting (model.md C, Eqs. 2-6) with the ECU's estimates
+      enabled: false               # paper baseline: no acceleration enrichment
+      fast_fraction: 0.53          # eps estimate
+      slow_tau_s: 0.22             # tau_f estimate
+  injector:
+    flow_g_s: 2.6                  # static flow q_inj (model.md b0)
+    dead_time_ms: 1.0              # PW0; pulse width = fuel/q_inj + dead time
+    max_pulse_width_ms: 40.0
+    max_duty: 0.95                 # of the 720 deg cycle: PW <= 0.95 * 4 pi / w
+    soi_to_ivc_deg: 312.0          # paper
+  spark:
+    mbt_spark:                     # sigma_MBT(N, MAP), deg BTDC, a copy of the plant's table (model.md b4)
+      speed_rpm: [0, 500, 1000, 1500, 2000, 2500, 3000, 3500, 4000, 4500, 5000, 5500, 6000, 6500, 7000]
+      map_kpa: [10, 15, 20, 25, 30, 40, 50, 60, 70, 80, 90, 100, 105]
+      values:
+        - [28.2, 27.3, 26.4, 25.5, 24.6, 22.8, 21, 19.2, 17.4, 15.6, 13.8, 12, 12]   # 0 rpm
+        - [29.8, 28.9, 28, 27.1, 26.2, 24.4, 22.6, 20.8, 19, 17.2, 15.4, 13.6, 13.6]   # 500 rpm
+        - [31.4, 30.5, 29.6, 28.7, 27.8, 26, 24.2, 22.4, 20.6, 18.8, 17, 15.2, 15.2]   # 1000 rpm
+        - [33, 32.1, 31.2, 30.3, 29.4, 27.6, 25.8, 24, 22.2, 20.4, 18.6, 16.8, 16.8]   # 1500 rpm
+        - [34.6, 33.7, 32.8, 31.9, 31, 29.2, 27.4, 25.6, 23.8, 22, 20.2, 18.4, 18.4]   # 2000 rpm
+        - [36.2, 35.3, 34.4, 33.5, 32.6, 30.8, 29, 27.2, 25.4, 23.6, 21.8, 20, 20]   # 2500 rpm
+        - [37.8, 36.9, 36, 35.1, 34.2, 32.4, 30.6, 28.8, 27, 25.2, 23.4, 21.6, 21.6]   # 3000 rpm
+        - [39.4, 38.5, 37.6, 36.7, 35.8, 34, 32.2, 30.4, 28.6, 26.8, 25, 23.2, 23.2]   # 3500 rpm
+        - [41, 40.1, 39.2, 38.3, 37.4, 35.6, 33.8, 32, 30.2, 28.4, 26.6, 24.8, 24.8]   # 4000 rpm
+        - [42.6, 41.7, 40.8, 39.9, 39, 37.2, 35.4, 33.6, 31.8, 30, 28.2, 26.4, 26.4]   # 4500 rpm
+        - [44.2, 43.3, 42.4, 41.5, 40.6, 38.8, 37, 35.2, 33.4, 31.6, 29.8, 28, 28]   # 5000 rpm
+        - [44.2, 43.3, 42.4, 41.5, 40.6, 38.8, 37, 35.2, 33.4, 31.6, 29.8, 28, 28]   # 5500 rpm
+        - [44.2, 43.3, 42.4, 41.5, 40.6, 38.8, 37, 35.2, 33.4, 31.6, 29.8, 28, 28]   # 6000 rpm
+        - [44.2, 43.3, 42.4, 41.5, 40.6, 38.8, 37, 35.2, 33.4, 31.6, 29.8, 28, 28]   # 6500 rpm
+        - [44.2, 43.3, 42.4, 41.5, 40.6, 38.8, 37, 35.2, 33.4, 31.6, 29.8, 28, 28]   # 7000 rpm
+    egr_correction:                # advance added per EGR valve command (engineering choice, ~b7 at part load)
+      egr_pct: [0, 25, 50, 100]
+      spark_deg: [0, 5, 10, 16]
+    min_advance_deg: -10.0
+    max_advance_deg: 50.0
+  egr:
+    schedule:                      # EGR valve command %, all zero = EGR off (paper baseline)
+      speed_rpm: [0, 7000]
+      map_kpa: [10, 105]
+      values:
+        - [0, 0]
+        - [0, 0]
+  ego:                             # closed-loop trim: PI on the switching EGO around a fuel multiplier
+    enabled: false                 # paper baseline: open loop
+    switch_voltage_v: 0.45         # below = lean -> add fuel
+    proportional: 0.015            # jump of the multiplier at each rich/lean switch
+    integral_per_s: 0.05           # ramp of the multiplier while lean/rich (5 %/s)
+    integral_limit: 0.25           # |multiplier - 1| <= 0.25
+    min_coolant_degc: 70.0         # enable conditions: warm engine,
+    min_speed_rpm: 500.0           #   running,
+    enable_delay_s: 1.0            #   settled after start,
+    max_throttle_rate_deg_s: 20.0  #   no throttle transient ...
+    transient_hold_s: 0.5          #   ... for this long (the integrator is frozen meanwhile)
+  idle:                            # idle-speed PI on rpm through the IAC, active at closed throttle
+    enabled: true
+    target_rpm: 700.0
+    throttle_threshold_deg: 1.0    # active when TPS < this
+    feed_forward_pct: 16.9         # 27 counts: warm no-load idle at 700 rpm (model.md c)
+    kp_pct_per_rpm: 0.05           # crossover ~4 rad/s, phase margin ~60 deg (hil/ecu/controller.py)
+    ki_pct_per_rpm_s: 0.08         # PI zero at 1.6 rad/s
+    min_pct: 0.0
+    max_pct: 100.0
+    hold_pct: 32.5                 # TPS open: the paper's 52 counts
+  inputs:                          # input conditioning: plausible ranges; outside = fault, value clamped
+    timeout_s: 0.05                # a sensor frame older than this is stale (10 HIL_Engine1 periods)
+    speed_rpm: [0.0, 8000.0]
+    map_kpa: [10.0, 105.0]         # the MAP sensor's transfer range (0.25-4.75 V)
+    maf_g_s: [0.0, 250.0]
+    throttle_deg: [-5.0, 95.0]
+    ego_v: [0.0, 1.2]
+    manifold_temp_degc: [-40.0, 150.0]
+    coolant_temp_degc: [-40.0, 150.0]
+    default_manifold_temp_degc: 27.0   # used for speed-density while ManifoldTemp is faulty or stale
 
 # --- realtime: owned by hil/rt and the target (schema in hil/config/schema_rt.py) ---
 realtime:

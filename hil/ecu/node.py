@@ -1,0 +1,309 @@
+"""The reference ECU's CAN face: decode the HIL's sensor frames, encode ECU_Command, run in real time.
+
+:class:`EcuNode` knows the CAN contract only through the DBC (``dbc/hil_engine.dbc``): the input
+conditioning from raw ADC counts to engineering units *is* the DBC's factor and offset, applied
+by cantools' decode. It keeps the latest value of every sensor signal and the time each frame
+arrived, runs :class:`~hil.ecu.controller.ReferenceEcu` on them, and encodes the commands into one
+preallocated :class:`can.Message`. :meth:`EcuNode.run_realtime` is the ECU as its own process:
+an absolute-deadline loop on ``time.perf_counter_ns`` that waits for its next release inside
+``bus.recv`` (so sensor frames are taken as they arrive) and counts bus errors instead of dying.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final, cast
+
+import can
+import cantools
+from cantools.database.can import Database, Message
+
+from hil.ecu.calibration import EcuCalibration
+from hil.ecu.controller import ReferenceEcu
+from hil.ecu.signals import EcuInputs, EcuOutputs
+from hil.errors import DbcError
+from hil.resources import default_dbc_path
+
+LOGGER = logging.getLogger(__name__)
+
+NANOSECONDS_IN_SECOND: Final[int] = 1_000_000_000
+
+#: DBC signal -> EcuInputs field, per sensor frame
+ENGINE1_SIGNALS: Final = {
+    "EngineSpeed": "speed_rpm",
+    "ManifoldPressure": "map_kpa",
+    "MassAirFlow": "maf_g_s",
+    "ThrottlePosition": "throttle_deg",
+    "MafSensorVoltage": "maf_v",
+}
+ENGINE2_SIGNALS: Final = {
+    "EgoVoltage": "ego_v",
+    "ManifoldTemp": "manifold_temp_degc",
+    "CoolantTemp": "coolant_temp_degc",
+    "AmbientTemp": "ambient_temp_degc",
+    "BaroPressure": "baro_kpa",
+}
+#: ECU_Command signal -> EcuOutputs field
+COMMAND_SIGNALS: Final = {
+    "InjectorPulseWidth": "pulse_width_ms",
+    "SparkAdvance": "spark_adv_deg",
+    "SoiToIvc": "soi_to_ivc_deg",
+    "EgrValveCmd": "egr_pct",
+    "IacValveCmd": "iac_pct",
+}
+ALIVE_SIGNAL: Final = "AliveCounter"
+
+#: the largest number of queued frames handled at one release (a flood must not stall the loop)
+MAX_DRAIN: Final = 64
+
+
+def load_dbc(path: str | Path | None = None) -> Database:
+    """Load the CAN contract (default: the shipped ``dbc/hil_engine.dbc``).
+
+    :raises DbcError: when the file cannot be read or parsed.
+    """
+    dbc_path = Path(path) if path is not None else default_dbc_path()
+    try:
+        db = cantools.database.load_file(str(dbc_path))
+    except (OSError, cantools.database.UnsupportedDatabaseFormatError) as err:
+        raise DbcError(f"{dbc_path}: cannot load the CAN database: {err}") from err
+    if not isinstance(db, Database):
+        raise DbcError(f"{dbc_path}: expected a CAN database, got {type(db).__name__}")
+    return db
+
+
+def _message(db: Database, name: str, signals: list[str]) -> Message:
+    try:
+        message = db.get_message_by_name(name)
+    except KeyError:
+        raise DbcError(f"the DBC has no message {name!r} (required by the reference ECU)") from None
+    have = {s.name for s in message.signals}
+    missing = [s for s in signals if s not in have]
+    if missing:
+        raise DbcError(f"message {name!r} of the DBC lacks the signals {', '.join(missing)}")
+    return message
+
+
+def _decode(message: Message, msg: can.Message) -> Mapping[str, Any]:
+    """Decode with scaling (counts -> units) and without choices (always numbers)."""
+    return cast(Mapping[str, Any], message.decode(bytes(msg.data), decode_choices=False))
+
+
+@dataclass
+class RealtimeStats:
+    """What :meth:`EcuNode.run_realtime` did: cycles, missed releases, wake-up latency, bus errors."""
+
+    cycles: int = 0
+    overruns: int = 0  # steps that ended after the next release
+    skipped_releases: int = 0  # releases never started because a step ran past them
+    max_latency_us: float = 0.0  # largest wake-up latency (release -> step start)
+    sum_latency_us: float = 0.0
+    rx_errors: int = 0  # can.CanError raised by bus.recv
+    tx_errors: int = 0  # can.CanError raised by bus.send
+    frames_sent: int = 0
+
+    @property
+    def avg_latency_us(self) -> float:
+        """Mean wake-up latency over all cycles."""
+        return self.sum_latency_us / self.cycles if self.cycles else 0.0
+
+
+class EcuNode:
+    """The reference ECU on CAN: sensor frames in, ECU_Command out.
+
+    :param db: the CAN database (:func:`load_dbc`); it must hold HIL_Engine1, HIL_Engine2 and
+        ECU_Command with the contract's signal names.
+    :param cal: the ECU calibration.
+    :raises DbcError: when a required message or signal is missing.
+    """
+
+    def __init__(self, db: Database, cal: EcuCalibration) -> None:
+        self.cal = cal
+        self.ecu = ReferenceEcu(cal)
+        self._engine1 = _message(db, "HIL_Engine1", list(ENGINE1_SIGNALS))
+        self._engine2 = _message(db, "HIL_Engine2", list(ENGINE2_SIGNALS))
+        self._command = _message(db, "ECU_Command", [*COMMAND_SIGNALS, ALIVE_SIGNAL])
+        # HIL_Status is informative only (the ECU runs without it)
+        self._status: Message | None = None
+        if "HIL_Status" in {m.name for m in db.messages}:
+            self._status = db.get_message_by_name("HIL_Status")
+        cycle_ms = self._command.cycle_time
+        if cycle_ms and abs(cycle_ms / 1000.0 - cal.period_s) > 1e-9:
+            LOGGER.warning("ecu.period_s = %g s differs from the DBC cycle time of ECU_Command "
+                           "(%d ms)", cal.period_s, cycle_ms)
+        # the DBC's range of every command signal: the controller's clamps are its own, these
+        # keep the frame encodable whatever the calibration says
+        self._cmd_limits: dict[str, tuple[float, float]] = {}
+        for sig in self._command.signals:
+            lo = -math.inf if sig.minimum is None else float(sig.minimum)
+            hi = math.inf if sig.maximum is None else float(sig.maximum)
+            self._cmd_limits[sig.name] = (lo, hi)
+        self._cmd_values: dict[str, float | int] = {name: 0.0 for name in COMMAND_SIGNALS}
+        self._cmd_values[ALIVE_SIGNAL] = 0
+        self._frame = can.Message(
+            arbitration_id=self._command.frame_id,
+            is_extended_id=self._command.is_extended_frame,
+            dlc=self._command.length,
+            data=bytearray(self._command.length),
+        )
+        self._alive = 0
+        self._latest: dict[str, float] = dict(EcuInputs()._asdict())
+        self._engine1_t_s = -math.inf
+        self._engine2_t_s = -math.inf
+        self._now_s = 0.0
+        #: latest HIL_Status values (TickCount, FailSafeActive, ...), empty before the first
+        self.hil_status: dict[str, float] = {}
+        #: the outputs of the latest step (None before the first)
+        self.last_outputs: EcuOutputs | None = None
+        #: frame counters: received (known), ignored (unknown id, remote or error frame),
+        #: rejected (known id that failed to decode, e.g. too short), sent
+        self.counts: dict[str, int] = {"received": 0, "ignored": 0, "rejected": 0, "sent": 0}
+
+    # ---- receive --------------------------------------------------------------------------------
+    def on_frame(self, msg: can.Message, t_s: float | None = None) -> None:
+        """Take one received frame: decode the sensor frames this ECU knows, ignore the others.
+
+        :param t_s: arrival time on the controller's clock; default: the time of the latest
+            :meth:`step` (so a frame that arrived between two steps is one period old at the next).
+        """
+        if msg.is_error_frame or msg.is_remote_frame:
+            self.counts["ignored"] += 1
+            return
+        arrival_s = self._now_s if t_s is None else t_s
+        ident = msg.arbitration_id
+        if ident == self._engine1.frame_id and not msg.is_extended_id:
+            if self._decode(self._engine1, msg, ENGINE1_SIGNALS):
+                self._engine1_t_s = arrival_s
+        elif ident == self._engine2.frame_id and not msg.is_extended_id:
+            if self._decode(self._engine2, msg, ENGINE2_SIGNALS):
+                self._engine2_t_s = arrival_s
+        elif (self._status is not None and ident == self._status.frame_id
+              and not msg.is_extended_id):
+            try:
+                decoded = _decode(self._status, msg)
+            except (cantools.database.DecodeError, ValueError):
+                self.counts["rejected"] += 1
+                return
+            self.hil_status.update({k: float(v) for k, v in decoded.items()})
+            self.counts["received"] += 1
+        else:
+            self.counts["ignored"] += 1
+
+    def _decode(self, message: Message, msg: can.Message, fields: dict[str, str]) -> bool:
+        try:
+            decoded = _decode(message, msg)
+        except (cantools.database.DecodeError, ValueError):
+            self.counts["rejected"] += 1
+            return False
+        latest = self._latest
+        for sig_name, field in fields.items():
+            latest[field] = float(decoded[sig_name])
+        self.counts["received"] += 1
+        return True
+
+    # ---- step -----------------------------------------------------------------------------------
+    def inputs(self, t_s: float) -> EcuInputs:
+        """The latest sensor values as controller inputs, with the frame ages at ``t_s``."""
+        latest = self._latest
+        latest["engine1_age_s"] = t_s - self._engine1_t_s
+        latest["engine2_age_s"] = t_s - self._engine2_t_s
+        return EcuInputs(**latest)
+
+    def step(self, t_s: float) -> can.Message:
+        """Run the controller on the latest inputs and return the encoded ECU_Command frame.
+
+        The frame is one preallocated :class:`can.Message`, rewritten at every call (a bus's
+        ``send`` copies or transmits it at once); its alive counter is 0 on the first frame and
+        then increments by one, mod 16.
+        """
+        self._now_s = t_s
+        out = self.ecu.step(self.inputs(t_s), t_s)
+        self.last_outputs = out
+        values = self._cmd_values
+        limits = self._cmd_limits
+        for sig_name, field in COMMAND_SIGNALS.items():
+            lo, hi = limits[sig_name]
+            value = getattr(out, field)
+            values[sig_name] = lo if value < lo else (hi if value > hi else value)
+        values[ALIVE_SIGNAL] = self._alive
+        self._alive = (self._alive + 1) & 0xF
+        frame = self._frame
+        frame.data = bytearray(self._command.encode(values, strict=False))
+        frame.timestamp = t_s
+        self.counts["sent"] += 1
+        return frame
+
+    # ---- real time ------------------------------------------------------------------------------
+    def run_realtime(self, bus: can.BusABC, stop: threading.Event | float) -> RealtimeStats:
+        """Run the ECU on ``bus`` at ``ecu.period_s`` until ``stop`` is set or has elapsed (s).
+
+        Releases are absolute (``t0 + k*period``) on ``time.perf_counter_ns``; between releases the
+        loop waits in ``bus.recv`` and takes sensor frames as they come. The controller time of a
+        step is its release time, so the controller integrates exact periods. A step that ends
+        after the next release skips the missed releases (counted, not replayed: a burst of stale
+        commands is worse than one missing). ``can.CanError`` from ``recv`` or ``send`` is
+        counted and the loop goes on.
+        """
+        stats = RealtimeStats()
+        period_ns = round(self.cal.period_s * NANOSECONDS_IN_SECOND)
+        duration_ns = None if isinstance(stop, threading.Event) else round(
+            float(stop) * NANOSECONDS_IN_SECOND)
+        event = stop if isinstance(stop, threading.Event) else None
+        t0 = time.perf_counter_ns()
+        k = 0
+        while True:
+            release = t0 + k * period_ns
+            self._wait_until(bus, release, t0, stats)
+            if (event is not None and event.is_set()) or (
+                    duration_ns is not None and release - t0 >= duration_ns):
+                break
+            wake = time.perf_counter_ns()
+            latency_us = (wake - release) / 1000.0
+            stats.sum_latency_us += latency_us
+            stats.max_latency_us = max(stats.max_latency_us, latency_us)
+            for _ in range(MAX_DRAIN):  # whatever arrived while we were not in recv
+                msg = self._recv(bus, 0.0, stats)
+                if msg is None:
+                    break
+                self.on_frame(msg, (wake - t0) / NANOSECONDS_IN_SECOND)
+            frame = self.step((release - t0) / NANOSECONDS_IN_SECOND)
+            try:
+                bus.send(frame)
+                stats.frames_sent += 1
+            except can.CanError as err:
+                stats.tx_errors += 1
+                LOGGER.debug("ECU_Command send failed: %s", err)
+            stats.cycles += 1
+            k += 1
+            next_k = (time.perf_counter_ns() - t0) // period_ns + 1
+            if next_k > k:
+                stats.overruns += 1
+                stats.skipped_releases += next_k - k
+                k = next_k
+        return stats
+
+    def _recv(self, bus: can.BusABC, timeout_s: float, stats: RealtimeStats) -> can.Message | None:
+        try:
+            return bus.recv(timeout=timeout_s)
+        except can.CanError as err:
+            stats.rx_errors += 1
+            LOGGER.debug("recv failed: %s", err)
+            # a broken bus returns at once; do not spin on it
+            time.sleep(min(timeout_s, 0.001))
+            return None
+
+    def _wait_until(self, bus: can.BusABC, release_ns: int, t0: int, stats: RealtimeStats) -> None:
+        """Wait for ``release_ns`` inside ``bus.recv``, handling every frame that arrives."""
+        while True:
+            remaining = release_ns - time.perf_counter_ns()
+            if remaining <= 0:
+                return
+            msg = self._recv(bus, remaining / NANOSECONDS_IN_SECOND, stats)
+            if msg is not None:
+                self.on_frame(msg, (time.perf_counter_ns() - t0) / NANOSECONDS_IN_SECOND)
