@@ -1,7 +1,7 @@
 description: >
-  Idle load rejection test: closed throttle, a 20 N m load step at 5 s (an A/C compressor or
-  power steering at full lock), 12 s. The idle-speed controller must catch the speed droop; in
-  a plant-only run the speed falls to the new balance (or the engine stalls).
+  Idle load step: closed throttle, a 20 N m load step at 5 s (an A/C compressor or power
+  steering at full lock), 12 s. The idle-speed controller must catch the speed droop; in a
+  plant-only run (IAC fixed at 52 counts) the speed falls from about 1160 rpm to about 860 rpm.
 duration_s: 12.0
 initial: steady
 inputs:
