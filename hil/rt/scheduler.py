@@ -54,6 +54,10 @@ from hil.rt.settings import RtSettings
 
 __all__ = [
     "COUNTER_NAMES",
+    "LIVE_LATE_WAKEUPS",
+    "LIVE_OVERRUNS",
+    "LIVE_SKIPPED",
+    "LIVE_VIOLATIONS",
     "PH_ENCODE",
     "PH_MODEL",
     "PH_RECORD",
@@ -77,6 +81,13 @@ COUNTER_NAMES: Final = (
     "model_steps_lost",
 )
 _C_OVR, _C_SKIP, _C_CONSEC, _C_LATE, _C_CATCH, _C_VIOL, _C_LOST = range(7)
+#: indices of :attr:`RealTimeLoop.live`, the counters the work may read during the run (for the
+#: HIL status frame); start-up and steady state together, updated on each overrun
+LIVE_OVERRUNS: Final = 0
+LIVE_SKIPPED: Final = 1
+LIVE_VIOLATIONS: Final = 2
+LIVE_LATE_WAKEUPS: Final = 3
+N_LIVE: Final = 4
 #: violation ticks kept for the report (bounded: the loop must not grow a list without limit)
 MAX_EVENTS: Final = 1000
 
@@ -213,6 +224,8 @@ class RealTimeLoop:
             settings.worst_ticks,
         )
         self.result: RunResult | None = None
+        #: int64[N_LIVE] counters readable by the work during the run (``LIVE_*`` indices)
+        self.live = np.zeros(N_LIVE, dtype=np.int64)
         self.events: list[dict[str, Any]] = []
 
     def add_event(self, tick: int, kind: str, **detail: Any) -> None:
@@ -244,6 +257,8 @@ class RealTimeLoop:
         flag = self.stop_flag
         work_tick = self.work.tick
         self.events.clear()
+        live = self.live
+        live.fill(0)
 
         env_before = collect_environment() if self.collect_env else {}
         start_utc = _now_utc()
@@ -295,6 +310,7 @@ class RealTimeLoop:
                 flags = FLAG_STARTUP if startup else 0
                 if t_w - r > P:
                     c[_C_LATE] += 1
+                    live[LIVE_LATE_WAKEUPS] += 1
                     flags |= FLAG_LATE_WAKE
                 # releases r_{k+1} .. r_{k+n} passed before t_d: n = ceil((t_d - r)/P) - 1
                 n = (t_d - r - 1) // P
@@ -302,6 +318,8 @@ class RealTimeLoop:
                     flags |= FLAG_OVERRUN
                     c[_C_OVR] += 1
                     c[_C_SKIP] += n
+                    live[LIVE_OVERRUNS] += 1
+                    live[LIVE_SKIPPED] += n
                     consec += 1
                     if consec > c[_C_CONSEC]:
                         c[_C_CONSEC] = consec
@@ -313,6 +331,7 @@ class RealTimeLoop:
                         c[_C_CATCH] += n
                     else:
                         c[_C_VIOL] += 1
+                        live[LIVE_VIOLATIONS] += 1
                         flags |= FLAG_VIOLATION
                         pending = max_catchup
                         c[_C_CATCH] += max_catchup

@@ -12,7 +12,13 @@ from conftest import P_NS, FakeClock, FakeWork, make_settings
 
 from hil.errors import RealTimeViolation
 from hil.rt.record import F_FLAGS, F_RELEASE, F_STEPS, F_TICK, F_WAKE, FLAG_OVERRUN, FLAG_VIOLATION
-from hil.rt.scheduler import RealTimeLoop, install_stop_handlers
+from hil.rt.scheduler import (
+    LIVE_OVERRUNS,
+    LIVE_SKIPPED,
+    LIVE_VIOLATIONS,
+    RealTimeLoop,
+    install_stop_handlers,
+)
 
 BASE_WORK_NS = 40_000  # sum of FakeWork's phase costs
 
@@ -179,3 +185,21 @@ def test_work_and_signal_stop_the_loop(fake_clock: FakeClock) -> None:
 def test_max_ticks(fake_clock: FakeClock) -> None:
     res = _loop(fake_clock, FakeWork(fake_clock)).run(max_ticks=123)
     assert res.ticks_executed == 123 and res.stop_reason == "max_ticks"
+
+
+def test_live_counters_visible_to_the_work(fake_clock: FakeClock) -> None:
+    seen: dict[int, tuple[int, int, int]] = {}
+    loop = _loop(fake_clock, FakeWork(fake_clock))
+
+    class Watcher(FakeWork):
+        def tick(self, k: int, n: int, stamps: np.ndarray) -> None:
+            super().tick(k, n, stamps)
+            live = loop.live
+            seen[k] = (int(live[LIVE_OVERRUNS]), int(live[LIVE_SKIPPED]),
+                       int(live[LIVE_VIOLATIONS]))
+
+    w = Watcher(fake_clock)
+    w.extra_ns[100] = round(1.7 * P_NS) - BASE_WORK_NS
+    loop.work = w
+    loop.run(duration_s=200 * 5e-4)
+    assert seen[100] == (0, 0, 0) and seen[102] == (1, 1, 0) and seen[199] == (1, 1, 0)
