@@ -1,0 +1,237 @@
+"""The DBC codec: raw sensor values to CAN frames, command frames to :class:`Commands`.
+
+Everything that can be done once is done in :class:`Codec`'s constructor, the cantools way: the
+frames the HIL sends (name, id, period from ``GenMsgCycleTime``, a preallocated ``can.Message``,
+which raw value goes into which signal) and the command frames it accepts. In the loop,
+:meth:`Codec.encode_sensor_frame` encodes raw values with ``scaling=False, strict=False`` into the
+preallocated message's data in place; range checks live in the tests, not in the 0.5 ms tick
+(realtime.md section 4, Encoding).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Final, cast
+
+import can
+import cantools
+import numpy as np
+import numpy.typing as npt
+from cantools.database.can import Database, Message
+
+from hil.errors import DecodeError, EncodeError
+from hil.io.actuators import Commands
+from hil.io.contract import COMMAND_SIGNALS, ECU, HIL, check_resolution, counter_signal
+from hil.io.sensor_kernel import SIGNAL_NAMES
+
+NS_PER_MS: Final = 1_000_000
+STATUS_SIGNALS: Final = (
+    "TickCount", "OverrunCount", "FailSafeActive", "EngineStalled", "RejectedFrames"
+)
+_CANTOOLS_ERRORS: Final = (cantools.database.errors.Error, KeyError, ValueError, OverflowError,
+                           TypeError)
+
+
+def _raw_max(message: Message, name: str) -> int:
+    sig = message.get_signal_by_name(name)
+    return (1 << (sig.length - (1 if sig.is_signed else 0))) - 1
+
+
+@dataclass
+class TxFrame:
+    """A frame the HIL sends, precompiled."""
+
+    name: str
+    frame_id: int
+    period_ns: int
+    #: preallocated; its ``data`` (a bytearray) is rewritten in place by every encode
+    message: can.Message
+    dbc: Message
+    #: (signal name, index into the raw values, largest raw value) per sensor signal
+    signals: tuple[tuple[str, int, int], ...]
+    counter: str | None
+    #: the data dict handed to cantools, reused: every signal of the frame has a key
+    data: dict[str, int] = field(default_factory=dict)
+    counter_value: int = 0
+
+
+@dataclass
+class RxFrame:
+    """A command frame the HIL accepts, precompiled."""
+
+    name: str
+    frame_id: int
+    length: int
+    period_ns: int
+    dbc: Message
+    counter: str
+
+
+def _tx_frame(message: Message, signals: tuple[tuple[str, int, int], ...]) -> TxFrame:
+    counter = counter_signal(message)
+    msg = can.Message(
+        arbitration_id=message.frame_id,
+        is_extended_id=message.is_extended_frame,
+        data=bytearray(message.length),
+        dlc=message.length,
+    )
+    return TxFrame(
+        name=message.name,
+        frame_id=message.frame_id,
+        period_ns=int(message.cycle_time or 0) * NS_PER_MS,
+        message=msg,
+        dbc=message,
+        signals=signals,
+        counter=counter.name if counter else None,
+        data={sig.name: 0 for sig in message.signals},
+    )
+
+
+class Codec:
+    """Encode the HIL's frames and decode the ECU's, for one DBC and one configuration.
+
+    :param db: a database from :func:`hil.io.contract.load_dbc` (contract already checked).
+    :param tree: the validated configuration tree; the sensor resolutions must fit the DBC.
+    :raises DbcError: when a configured resolution does not fit its DBC signal.
+    """
+
+    def __init__(self, db: Database, tree: Mapping[str, Any]) -> None:
+        check_resolution(db, tree)
+        self.db = db
+        index = {name: i for i, name in enumerate(SIGNAL_NAMES)}
+        #: the frames carrying sensor signals, in DBC order; index = ``encode_sensor_frame``'s
+        self.sensor_frames: list[TxFrame] = []
+        status: TxFrame | None = None
+        commands: dict[int, RxFrame] = {}
+        for message in db.messages:
+            if HIL in message.senders:
+                names = [s.name for s in message.signals]
+                if "TickCount" in names:
+                    status = _tx_frame(message, ())
+                    continue
+                mapped = tuple(
+                    (n, index[n], _raw_max(message, n)) for n in names if n in index
+                )
+                if mapped:
+                    self.sensor_frames.append(_tx_frame(message, mapped))
+            elif ECU in message.senders and any(
+                sig in {s.name for s in message.signals} for _, sig in COMMAND_SIGNALS
+            ):
+                cnt = counter_signal(message)
+                assert cnt is not None  # load_dbc checked every command frame has one
+                commands[message.frame_id] = RxFrame(
+                    message.name, message.frame_id, message.length,
+                    int(message.cycle_time or 0) * NS_PER_MS, message, cnt.name,
+                )
+        assert status is not None  # the contract requires TickCount in a HIL frame
+        #: the HIL status frame
+        self.status_frame: TxFrame = status
+        self._status_max = {n: _raw_max(status.dbc, n) for n in STATUS_SIGNALS}
+        #: every frame the HIL sends: the sensor frames, then the status frame
+        self.tx_frames: list[TxFrame] = [*self.sensor_frames, status]
+        #: the accepted command frames by arbitration id
+        self.command_frames: dict[int, RxFrame] = commands
+        #: the shortest command period, ns (the receiver's timeout is a multiple of it)
+        self.command_period_ns: int = min(f.period_ns for f in commands.values())
+
+    @property
+    def can_filters(self) -> list[dict[str, Any]]:
+        """python-can ``can_filters`` passing only the command frames (kernel filtering)."""
+        return [
+            {"can_id": f.frame_id, "can_mask": 0x1FFFFFFF if f.dbc.is_extended_frame else 0x7FF,
+             "extended": f.dbc.is_extended_frame}
+            for f in self.command_frames.values()
+        ]
+
+    def _encode(self, frame: TxFrame) -> can.Message:
+        if frame.counter is not None:
+            frame.data[frame.counter] = frame.counter_value
+            frame.counter_value = (frame.counter_value + 1) & 0xF
+        try:
+            payload = frame.dbc.encode(frame.data, scaling=False, strict=False)
+        except _CANTOOLS_ERRORS as err:
+            raise EncodeError(f"cannot encode frame {frame.name} (0x{frame.frame_id:03x}): "
+                              f"{err!r} from raw values {frame.data}") from err
+        frame.message.data[:] = payload
+        return frame.message
+
+    def encode_sensor_frame(self, index: int, counts: npt.NDArray[np.int64]) -> can.Message:
+        """Encode sensor frame ``index`` from the raw values ``counts`` (int64[N_C], index C_*
+        of :mod:`hil.io.sensor_kernel`, as :meth:`SensorModel.sample` fills it).
+
+        Raw values beyond a signal's bit length saturate at its largest value; the frame's alive
+        counter advances by one. Returns the frame's preallocated message, updated in place.
+
+        :raises EncodeError: re-raised from cantools.
+        """
+        frame = self.sensor_frames[index]
+        values = counts.tolist()  # python ints: cantools is 2x slower on numpy scalars
+        data = frame.data
+        for name, i, hi in frame.signals:
+            v = values[i]
+            data[name] = hi if v > hi else v
+        return self._encode(frame)
+
+    def encode_status(
+        self, tick_count: int, overrun_count: int, fail_safe: bool, stalled: bool, rejected: int
+    ) -> can.Message:
+        """Encode the status frame; the tick count wraps, the other counts saturate.
+
+        :raises EncodeError: re-raised from cantools.
+        """
+        frame, top = self.status_frame, self._status_max
+        data = frame.data
+        data["TickCount"] = int(tick_count) & top["TickCount"]
+        data["OverrunCount"] = min(int(overrun_count), top["OverrunCount"])
+        data["FailSafeActive"] = 1 if fail_safe else 0
+        data["EngineStalled"] = 1 if stalled else 0
+        data["RejectedFrames"] = min(int(rejected), top["RejectedFrames"])
+        return self._encode(frame)
+
+    def decode_command_counter(self, msg: can.Message) -> tuple[Commands, int]:
+        """Decode a command frame into :class:`Commands` (engineering units) and its alive counter.
+
+        :raises DecodeError: for an unknown id, a wrong length, or a cantools error.
+        """
+        frame = self.command_frames.get(msg.arbitration_id)
+        if frame is None:
+            raise DecodeError(f"frame 0x{msg.arbitration_id:03x} is not a command frame")
+        if msg.dlc != frame.length or len(msg.data) != frame.length:
+            raise DecodeError(
+                f"command frame {frame.name} (0x{frame.frame_id:03x}): expected "
+                f"{frame.length} data bytes, got {len(msg.data)} (DLC {msg.dlc})"
+            )
+        try:
+            d = cast(
+                Mapping[str, float],
+                frame.dbc.decode(bytes(msg.data), decode_choices=False, scaling=True),
+            )
+        except _CANTOOLS_ERRORS as err:
+            raise DecodeError(f"cannot decode command frame {frame.name} "
+                              f"(0x{frame.frame_id:03x}) {bytes(msg.data).hex()}: {err}") from err
+        cmd = Commands(*(float(d[sig]) for _, sig in COMMAND_SIGNALS))
+        return cmd, int(d[frame.counter])
+
+    def decode_command(self, msg: can.Message) -> Commands:
+        """Decode a command frame into :class:`Commands`.
+
+        :raises DecodeError: for an unknown id, a wrong length, or a cantools error.
+        """
+        return self.decode_command_counter(msg)[0]
+
+    def encode_command(self, cmd: Commands, counter: int) -> can.Message:
+        """Encode a command frame (what an ECU sends): for tests, tools and the reference ECU.
+
+        :raises EncodeError: re-raised from cantools (strict: values outside the DBC range fail).
+        """
+        frame = next(iter(self.command_frames.values()))
+        data: dict[str, float] = {s.name: 0 for s in frame.dbc.signals}
+        data.update({sig: float(getattr(cmd, f)) for f, sig in COMMAND_SIGNALS})
+        data[frame.counter] = counter & 0xF
+        try:
+            payload = frame.dbc.encode(data, scaling=True, strict=True)
+        except _CANTOOLS_ERRORS as err:
+            raise EncodeError(f"cannot encode command frame {frame.name}: {err}") from err
+        return can.Message(arbitration_id=frame.frame_id, data=payload,
+                           is_extended_id=frame.dbc.is_extended_frame)

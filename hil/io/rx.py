@@ -1,0 +1,140 @@
+"""Robust, bounded reception of ECU command frames, for a single-threaded real-time loop.
+
+:class:`CommandReceiver` reads at most ``max_frames`` frames per tick with ``bus.recv(0.0)`` (a
+flood of frames cannot starve the loop: the rest wait for the next tick), rejects and counts bad
+frames by reason, keeps the latest valid :class:`Commands` and the time it arrived, and says when
+the ECU has gone silent. No threads, no allocation beyond what python-can itself does.
+
+Rejection reasons (the deadline report's ``can`` section):
+
+- ``unknown_id``: not a command frame of the DBC (counted under the pseudo frame ``"unknown"``);
+- ``bad_length``: the DLC differs from the DBC length;
+- ``stale_counter``: the alive counter is not last + 1 (mod 16). The first frame after start or
+  after a timeout is accepted whatever its counter. A rejected frame's counter becomes the
+  reference, so a frozen counter stays rejected while one lost frame costs one frame only;
+- ``decode_error``: cantools could not decode it;
+- ``out_of_range``: accepted, but at least one command was clamped to its limit.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import can
+
+from hil.errors import DecodeError
+from hil.io.actuators import ActuatorModel, Commands
+from hil.io.codec import Codec
+
+UNKNOWN: Final = "unknown"
+REASONS: Final = ("unknown_id", "bad_length", "stale_counter", "decode_error", "out_of_range")
+NS_PER_S: Final = 1_000_000_000
+DEFAULT_TIMEOUT_PERIODS: Final = 3
+
+
+class CommandReceiver:
+    """Drain command frames from a bus, validate them, keep the latest valid command.
+
+    :param codec: the codec of the DBC in use.
+    :param actuators: clamps each accepted command (and counts the clamped fields).
+    :param timeout_s: silence after which :meth:`silent` is true; default three command periods
+        from the DBC.
+    """
+
+    def __init__(
+        self, codec: Codec, actuators: ActuatorModel, timeout_s: float | None = None
+    ) -> None:
+        self.codec = codec
+        self.actuators = actuators
+        self.timeout_ns: int = (
+            DEFAULT_TIMEOUT_PERIODS * codec.command_period_ns
+            if timeout_s is None
+            else round(timeout_s * NS_PER_S)
+        )
+        #: the latest valid command (clamped), None before the first one
+        self.latest: Commands | None = None
+        #: time of the latest valid command frame, ns (the caller's clock), None before it
+        self.last_valid_ns: int | None = None
+        #: command timeouts so far (transitions into silence after a valid frame)
+        self.timeouts = 0
+        names = [f.name for f in codec.command_frames.values()]
+        #: per frame name: received, accepted and the rejection reasons; plus "unknown"
+        self.counters: dict[str, dict[str, int]] = {
+            name: {"received": 0, "accepted": 0, **dict.fromkeys(REASONS, 0)} for name in names
+        }
+        self.counters[UNKNOWN] = {"received": 0, "unknown_id": 0}
+        self._last_counter: dict[int, int | None] = dict.fromkeys(codec.command_frames, None)
+        self._timed_out = False
+
+    def _check_timeout(self, now_ns: int) -> bool:
+        if self.last_valid_ns is None:
+            return True
+        if now_ns - self.last_valid_ns > self.timeout_ns:
+            if not self._timed_out:
+                self._timed_out = True
+                self.timeouts += 1
+                # resynchronise: the first frame after a timeout is accepted whatever its counter
+                for frame_id in self._last_counter:
+                    self._last_counter[frame_id] = None
+            return True
+        return False
+
+    def silent(self, now_ns: int) -> bool:
+        """True when no valid command arrived within the timeout (or none ever did)."""
+        return self._check_timeout(now_ns)
+
+    def drain(self, bus: can.BusABC, now_ns: int, max_frames: int = 8) -> int:
+        """Read up to ``max_frames`` frames without blocking and process them.
+
+        :param now_ns: the loop's time (e.g. ``time.perf_counter_ns()`` or virtual time), stored
+            as the arrival time of valid frames.
+        :return: the number of frames read.
+        """
+        self._check_timeout(now_ns)
+        n = 0
+        while n < max_frames:
+            msg = bus.recv(0.0)
+            if msg is None:
+                break
+            n += 1
+            if msg.is_error_frame or msg.is_remote_frame:
+                continue
+            self._handle(msg, now_ns)
+        return n
+
+    def _handle(self, msg: can.Message, now_ns: int) -> None:
+        frame = self.codec.command_frames.get(msg.arbitration_id)
+        if frame is None:
+            c = self.counters[UNKNOWN]
+            c["received"] += 1
+            c["unknown_id"] += 1
+            return
+        c = self.counters[frame.name]
+        c["received"] += 1
+        if msg.dlc != frame.length or len(msg.data) != frame.length:
+            c["bad_length"] += 1
+            return
+        try:
+            cmd, counter = self.codec.decode_command_counter(msg)
+        except DecodeError:
+            c["decode_error"] += 1
+            return
+        last = self._last_counter[frame.frame_id]
+        self._last_counter[frame.frame_id] = counter
+        if last is not None and counter != (last + 1) & 0xF:
+            c["stale_counter"] += 1
+            return
+        cmd, n_clamped = self.actuators.limit(cmd)
+        if n_clamped:
+            c["out_of_range"] += 1
+        c["accepted"] += 1
+        self.latest = cmd
+        self.last_valid_ns = now_ns
+        self._timed_out = False
+
+    def rejected_total(self) -> int:
+        """Frames rejected so far, all frames and reasons (``out_of_range`` is not a rejection)."""
+        return sum(
+            v for c in self.counters.values() for k, v in c.items()
+            if k not in ("received", "accepted", "out_of_range")
+        )

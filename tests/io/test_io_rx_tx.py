@@ -1,0 +1,183 @@
+"""Bounded command reception and scheduled transmission, on python-can's virtual bus and fakes."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+from hil.io import sensor_kernel as sk
+from hil.io.actuators import ActuatorModel, Commands
+from hil.io.codec import Codec
+from hil.io.rx import CommandReceiver
+from hil.io.tx import SensorTransmitter
+
+MS = 1_000_000
+CMD = Commands(2.5, 312.0, 30.0, 0.0, 32.5)
+_channels = itertools.count()
+
+
+@pytest.fixture
+def codec(db: Any, tree: dict[str, Any]) -> Codec:
+    return Codec(db, tree)
+
+
+@pytest.fixture
+def buses() -> Iterator[tuple[can.BusABC, can.BusABC]]:
+    """(ecu, hil) on one private virtual channel."""
+    channel = f"hil-io-test-{next(_channels)}"
+    ecu = can.Bus(interface="virtual", channel=channel)
+    hil = can.Bus(interface="virtual", channel=channel)
+    yield ecu, hil
+    ecu.shutdown()
+    hil.shutdown()
+
+
+@pytest.fixture
+def receiver(codec: Codec, tree: dict[str, Any]) -> CommandReceiver:
+    return CommandReceiver(codec, ActuatorModel(tree))
+
+
+def send_commands(ecu: can.BusABC, codec: Codec, counters: list[int], cmd: Commands = CMD) -> None:
+    for c in counters:
+        ecu.send(codec.encode_command(cmd, c))
+
+
+def test_valid_frames_are_accepted(buses: Any, codec: Codec, receiver: CommandReceiver) -> None:
+    ecu, hil = buses
+    assert receiver.silent(0)
+    send_commands(ecu, codec, [7, 8, 9])  # the first counter after start is free
+    assert receiver.drain(hil, 1 * MS) == 3
+    assert receiver.latest == pytest.approx(CMD)
+    assert receiver.last_valid_ns == 1 * MS
+    c = receiver.counters["ECU_Command"]
+    assert (c["received"], c["accepted"], c["stale_counter"]) == (3, 3, 0)
+    assert not receiver.silent(1 * MS + 15 * MS)  # timeout: three 5 ms command periods
+    assert receiver.silent(1 * MS + 15 * MS + 1)
+    assert receiver.timeouts == 1
+    assert receiver.drain(hil, 20 * MS) == 0
+
+
+def test_rejections_by_reason(buses: Any, codec: Codec, receiver: CommandReceiver) -> None:
+    ecu, hil = buses
+    ecu.send(can.Message(arbitration_id=0x300, data=bytes(8), is_extended_id=False))
+    ecu.send(can.Message(arbitration_id=0x200, data=bytes(6), is_extended_id=False))
+    send_commands(ecu, codec, [0, 1, 1, 3, 4])  # 1 repeated (stale), 3 skips 2 (stale), 4 ok
+    ecu.send(codec.encode_command(CMD._replace(spark_adv_deg=70.0), 5))  # > 50 deg: clamped
+    assert receiver.drain(hil, 2 * MS, max_frames=32) == 8
+    c = receiver.counters["ECU_Command"]
+    assert receiver.counters["unknown"] == {"received": 1, "unknown_id": 1}
+    assert c == {"received": 7, "accepted": 4, "unknown_id": 0, "bad_length": 1,
+                 "stale_counter": 2, "decode_error": 0, "out_of_range": 1}
+    assert receiver.latest is not None and receiver.latest.spark_adv_deg == 50.0
+    assert receiver.actuators.clamped["spark_adv_deg"] == 1
+    assert receiver.rejected_total() == 4
+
+
+def test_counter_resynchronises_after_a_timeout(
+    buses: Any, codec: Codec, receiver: CommandReceiver
+) -> None:
+    ecu, hil = buses
+    send_commands(ecu, codec, [3])
+    receiver.drain(hil, 0)
+    send_commands(ecu, codec, [9])  # after 50 ms of silence: accepted whatever its counter
+    receiver.drain(hil, 50 * MS)
+    c = receiver.counters["ECU_Command"]
+    assert (c["accepted"], c["stale_counter"], receiver.timeouts) == (2, 0, 1)
+    send_commands(ecu, codec, [9])  # a frozen counter is stale
+    receiver.drain(hil, 51 * MS)
+    assert c["stale_counter"] == 1
+
+
+def test_a_flood_is_bounded_per_call(buses: Any, codec: Codec, receiver: CommandReceiver) -> None:
+    ecu, hil = buses
+    send_commands(ecu, codec, [k % 16 for k in range(50)])
+    reads = [receiver.drain(hil, k * MS, max_frames=16) for k in range(5)]
+    assert reads == [16, 16, 16, 2, 0]
+    assert receiver.counters["ECU_Command"]["accepted"] == 50
+
+
+def test_transmit_schedule_on_a_fake_clock(codec: Codec) -> None:
+    tx = SensorTransmitter(codec)
+    due_at: dict[int, list[int]] = {0: [], 1: [], 2: []}
+    t0 = 123_456
+    for k in range(2001):  # 1 s of 0.5 ms ticks
+        now = t0 + k * 500_000
+        for i in tx.due(now):
+            due_at[i].append(now - t0)
+    assert due_at[0] == list(range(0, 1_000_000_001, 5 * MS))  # HIL_Engine1 every 5 ms
+    assert due_at[1] == list(range(0, 1_000_000_001, 10 * MS))
+    assert due_at[2] == list(range(0, 1_000_000_001, 100 * MS))
+    assert tx.counters["HIL_Engine1"]["due"] == 201
+    assert tx.counters["HIL_Engine1"]["skipped"] == 0
+
+
+def test_a_gap_skips_missed_sends_without_a_burst_or_drift(codec: Codec) -> None:
+    tx = SensorTransmitter(codec)
+    tx.start(0)
+    assert tx.due(0) == [0, 1, 2]
+    assert tx.due(23 * MS) == [0, 1]  # one send each, not a burst
+    assert tx.counters["HIL_Engine1"]["skipped"] == 3  # 5, 10, 15 ms passed unserved
+    assert tx.counters["HIL_Engine2"]["skipped"] == 1  # 10 ms
+    assert tx.due(24_500_000) == []
+    assert tx.due(25 * MS) == [0]  # back on the absolute grid: 25 ms, not 28
+    assert tx.due(30 * MS) == [0, 1]
+
+
+class FailingBus(can.BusABC):
+    """A bus whose send raises the given errors in turn."""
+
+    def __init__(self, errors: list[BaseException | None]) -> None:
+        super().__init__(channel="fake")
+        self.errors = errors
+        self.sent: list[can.Message] = []
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        err = self.errors.pop(0) if self.errors else None
+        if err is not None:
+            raise err
+        self.sent.append(msg)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[None, bool]:
+        return None, False
+
+
+def test_send_errors_are_counted_never_raised(codec: Codec) -> None:
+    bus = FailingBus([
+        can.CanOperationError("Transmit buffer full"),
+        can.CanOperationError("Failed to transmit: bus-off", error_code=100),
+        OSError(100, "Network is down"),
+        None,
+    ])
+    tx = SensorTransmitter(codec)
+    msg = codec.encode_sensor_frame(0, np.zeros(sk.N_C, dtype=np.int64))
+    assert [tx.send(bus, msg) for _ in range(4)] == [False, False, False, True]
+    c = tx.counters["HIL_Engine1"]
+    assert (c["buffer_full"], c["can_error"], c["os_error"], c["sent"]) == (1, 1, 1, 1)
+    assert tx.errors_total() == 3
+    assert bus.sent == [msg]
+    bus.shutdown()
+
+
+def test_sensor_frames_reach_the_ecu(buses: Any, codec: Codec, db: Any) -> None:
+    ecu, hil = buses
+    tx = SensorTransmitter(codec)
+    counts = np.zeros(sk.N_C, dtype=np.int64)
+    counts[sk.C_SPEED] = 10065
+    for k in range(21):  # 10 ms
+        for i in tx.due(k * 500_000):
+            if i < len(codec.sensor_frames):
+                tx.send(hil, codec.encode_sensor_frame(i, counts))
+            else:
+                tx.send(hil, codec.encode_status(k, 0, False, False, 0))
+    got = []
+    while (m := ecu.recv(0.0)) is not None:
+        got.append((m.arbitration_id, db.decode_message(m.arbitration_id, m.data)))
+    assert [i for i, _ in got] == [0x100, 0x101, 0x110, 0x100, 0x100, 0x101]
+    assert [d["Engine1Counter"] for i, d in got if i == 0x100] == [0, 1, 2]
+    assert all(d["EngineSpeed"] == 2516.25 for i, d in got if i == 0x100)
+    assert tx.counters["HIL_Engine1"]["sent"] == 3
