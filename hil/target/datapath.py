@@ -1,0 +1,333 @@
+"""The one data path of both clocks: commands -> actuators -> plant -> sensors -> ADC -> frames.
+
+:class:`DataPath` owns the plant state, the sensor and actuator models, the codec and the signal
+record. The real-time loop calls its pieces once per tick; the lockstep runner calls the same
+pieces at the same virtual times and hands the steps in between to the fused njit loop. Nothing
+here knows which clock drives it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, Final
+
+import can
+import numpy as np
+
+from hil.config import Config
+from hil.engine import layout as lay
+from hil.engine.kernel import evaluate
+from hil.engine.model import EngineModel, default_inputs
+from hil.engine.params import params_from_config
+from hil.errors import ModelError
+from hil.io import sensor_kernel as sk
+from hil.io.actuators import ActuatorModel, Commands
+from hil.io.codec import Codec
+from hil.io.contract import load_dbc
+from hil.io.rx import CommandReceiver
+from hil.io.sensors import SensorModel
+from hil.io.tx import SensorTransmitter
+from hil.resources import default_dbc_path
+from hil.rt.settings import RtSettings
+from hil.scenario import Scenario
+from hil.scenario_compiled import CompiledScenario
+from hil.scenario_spec import (
+    I_EGR_PCT,
+    I_IAC_PCT,
+    I_INJECTOR_PW_MS,
+    I_SOI_TO_IVC_DEG,
+    I_SPARK_ADV_DEG,
+    N_INPUTS,
+)
+from hil.target.fused import advance, record_row
+from hil.target.recorder import SimResult, log_columns
+
+#: names of the sensor-state columns in the log (``ego_v`` is the contract's EGO voltage)
+SENSOR_COLUMNS: Final = (
+    "sens_map_kpa",
+    "sens_baro_kpa",
+    "sens_maf_kg_s",
+    "sens_tman_k",
+    "sens_tcool_k",
+    "sens_tamb_k",
+    "sens_ego_lambda",
+    "ego_v",
+    "sens_speed_rpm",
+    "sens_throttle_deg",
+    "sens_crank_deg",
+    "sens_time_s",
+    "sens_event_time_s",
+    "sens_map_v",
+    "sens_baro_v",
+    "sens_maf_v",
+    "sens_tps_v",
+)
+assert len(SENSOR_COLUMNS) == sk.N_S and SENSOR_COLUMNS[sk.S_EGO_V] == "ego_v"
+
+#: extra columns: what the ECU measured (decoded counts), what it commanded, the target's state
+EXTRA_COLUMNS: Final = (
+    "meas_map_kpa",
+    "meas_maf_g_s",
+    "meas_speed_rpm",
+    "meas_tps_deg",
+    "meas_ego_v",
+    "cmd_pw_ms",
+    "cmd_spark_deg",
+    "cmd_soi_deg",
+    "cmd_egr_pct",
+    "cmd_iac_pct",
+    "fail_safe",
+)
+E_MAP, E_MAF, E_SPEED, E_TPS, E_EGO, E_PW, E_SPARK, E_SOI, E_EGR, E_IAC, E_FAILSAFE = range(11)
+N_EXTRA: Final = len(EXTRA_COLUMNS)
+
+#: the DBC signals behind the ``meas_*`` columns, in order
+_MEAS_SIGNALS: Final = (
+    ("ManifoldPressure", E_MAP),
+    ("MassAirFlow", E_MAF),
+    ("EngineSpeed", E_SPEED),
+    ("ThrottlePosition", E_TPS),
+    ("EgoVoltage", E_EGO),
+)
+
+
+def ns_of(seconds: float) -> int:
+    """Seconds to integer nanoseconds (virtual and wall time are both kept in int ns)."""
+    return round(seconds * 1e9)
+
+
+class DataPath:
+    """Plant, boundary and record of one run.
+
+    :param cfg: the validated configuration.
+    :param scenario: the trajectories that drive the run.
+    :param dt_s: model step (s).
+    :param record_period_s: signal-log sample period (s); a multiple of ``dt_s`` (rounded).
+    :param seed: ADC noise seed.
+    :param with_ecu: True when commands come from an ECU over CAN; False for open-loop runs
+        (ideal feed-forward fuel, MBT spark, ``actuators.open_loop``).
+    :param record_rows: capacity of the signal record (rows); default: the scenario's duration.
+    :raises ConfigError, DbcError, ScenarioError: for bad input, before anything runs.
+    """
+
+    def __init__(
+        self,
+        cfg: Config,
+        scenario: Scenario,
+        *,
+        dt_s: float,
+        record_period_s: float,
+        seed: int | None,
+        with_ecu: bool,
+        record_rows: int | None = None,
+    ) -> None:
+        tree = cfg.tree
+        self.cfg = cfg
+        self.scenario = scenario
+        self.with_ecu = with_ecu
+        self.rt = RtSettings.from_config(tree["realtime"])
+        self.engine = EngineModel(params_from_config(tree), dt_s)
+        self.dt_s = self.engine.dt_s
+        self.dt_ns = ns_of(self.dt_s)
+        self.u = self.engine.u
+        self.y = self.engine.y
+        self.u[:] = default_inputs(tree)
+        self.sensors = SensorModel(tree, seed)
+        self.actuators = ActuatorModel(tree)
+        self.codec = Codec(load_dbc(default_dbc_path()), tree)
+        self.receiver = CommandReceiver(self.codec, self.actuators, self.rt.command_timeout_s)
+        self.transmitter = SensorTransmitter(self.codec)
+        self.compiled = CompiledScenario.from_scenario(scenario)
+        self._given = self.compiled.given()
+        #: the scenario drives some actuator directly (IAC, EGR, spark, SOI or pulse width)
+        self.has_actuator_inputs = bool(self._given[I_IAC_PCT : I_INJECTOR_PW_MS + 1].any())
+        self._scen = np.full(N_INPUTS, np.nan)
+        self._counts = np.zeros(sk.N_C, dtype=np.int64)
+        self.extra = np.full(N_EXTRA, np.nan)
+        self.extra[E_FAILSAFE] = 0.0
+        self.rec_every = max(1, round(record_period_s / self.dt_s))
+        self.record_period_s = self.rec_every * self.dt_s
+        if record_rows is None:
+            record_rows = math.ceil(scenario.duration_s / self.record_period_s) + 2
+        self.rec = np.zeros((record_rows, lay.N_Y + sk.N_S + N_EXTRA))
+        self.rec_row = 0
+        self.step_index = 0
+        self.fail_safe = False
+        self.fail_safe_entries = 0
+        self.stalled_at_s: float | None = None
+        self.events: list[str] = []
+        self._fail_safe_cfg: Mapping[str, Any] = {
+            "spark_adv_deg": self.rt.fail_safe.spark_adv_deg,
+            "iac_pct": self.rt.fail_safe.iac_pct,
+        }
+
+    # ---- set-up -------------------------------------------------------------------------------
+    def initialise(self) -> None:
+        """Inputs at t = 0, the initial state (trim when the scenario says ``steady``), sensors.
+
+        :raises ModelError: when no steady state exists for the t = 0 inputs.
+        """
+        self.apply_scenario_inputs(0.0, None)
+        self.compiled.sample_into(0.0, self._scen)
+        for j, slot in enumerate(self.compiled.u_slot):
+            if slot >= 0 and not np.isnan(self._scen[j]):
+                self.u[slot] = self._scen[j]
+        initial = self.scenario.initial
+        if initial.mode == "steady":
+            self.engine.trim(self.u)
+        elif initial.mode == "state":
+            # a given speed; the manifold, film and delay lines settle to it (MAP follows from
+            # the breathing at that speed and throttle)
+            self.engine.trim_at_speed(float(initial.speed_rpm or 0.0) * math.pi / 30.0, self.u)
+        else:
+            self.engine.reset()
+        # the outputs of the initial state, without stepping, so the sensors start settled
+        evaluate(self.engine.st, self.engine.params, self.u, self.dt_s, self.y)
+        self.sensors.reset(self.y)
+        self.rec_row = record_row(self.rec, self.rec_row, self.y, self.sensors.state, self.extra)
+
+    # ---- actuators ----------------------------------------------------------------------------
+    def apply_scenario_inputs(self, t_s: float, cmd: Commands | None) -> None:
+        """Actuator inputs at ``t_s``: the ECU's command (or the open-loop values when there is
+        none), with the scenario's open-loop actuator inputs laid over them where given."""
+        u, act = self.u, self.actuators
+        if cmd is None:
+            act.apply_open_loop(u)
+        else:
+            act.apply(cmd, u)
+        if not self.has_actuator_inputs:
+            return
+        s = self._scen
+        self.compiled.sample_into(t_s, s)
+        if self._given[I_IAC_PCT]:
+            u[lay.U_IAC_FLOW_STD_KG_S] = act.iac_flow_std_kg_s(float(s[I_IAC_PCT]))
+        if self._given[I_EGR_PCT]:
+            u[lay.U_EGR_CDA_M2] = act.egr_cda_m2(float(s[I_EGR_PCT]))
+        if self._given[I_SPARK_ADV_DEG]:
+            u[lay.U_SPARK_DEG] = float(s[I_SPARK_ADV_DEG])
+            u[lay.U_SPARK_MBT] = 0.0
+        if self._given[I_SOI_TO_IVC_DEG]:
+            u[lay.U_SOI_IVC_DEG] = float(s[I_SOI_TO_IVC_DEG])
+        if self._given[I_INJECTOR_PW_MS]:
+            pw_ms = float(s[I_INJECTOR_PW_MS])
+            u[lay.U_IDEAL_AF] = 0.0
+            u[lay.U_FUEL_PER_PULSE_KG] = act.fuel_per_pulse_kg(pw_ms)
+            u[lay.U_PW_S] = pw_ms * 1e-3
+
+    def service_commands(self, bus: can.BusABC | None, now_ns: int) -> None:
+        """Drain the command frames (bounded), then drive the actuators: the latest valid command,
+        the fail-safe while the ECU is silent, or the open-loop values when there is no ECU."""
+        t_s = self.step_index * self.dt_s
+        if not self.with_ecu or bus is None:
+            self.apply_scenario_inputs(t_s, None)
+            return
+        rx = self.receiver
+        rx.drain(bus, now_ns, self.rt.max_rx_frames_per_tick)
+        if rx.latest is None or rx.silent(now_ns):
+            if not self.fail_safe:
+                self.fail_safe = True
+                self.fail_safe_entries += 1
+                self.extra[E_FAILSAFE] = 1.0
+                self.events.append(f"fail-safe entered at t = {t_s:.4f} s (no valid ECU command)")
+            self._apply_fail_safe()
+            return
+        if self.fail_safe:
+            self.fail_safe = False
+            self.extra[E_FAILSAFE] = 0.0
+            self.events.append(f"fail-safe left at t = {t_s:.4f} s (valid ECU commands again)")
+        cmd = rx.latest
+        self.apply_scenario_inputs(t_s, cmd)
+        e = self.extra
+        e[E_PW], e[E_SPARK], e[E_SOI] = cmd.pulse_width_ms, cmd.spark_adv_deg, cmd.soi_to_ivc_deg
+        e[E_EGR], e[E_IAC] = cmd.egr_pct, cmd.iac_pct
+
+    def _apply_fail_safe(self) -> None:
+        u, fs = self.u, self.rt.fail_safe
+        fuel, pw = u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
+        self.actuators.apply_fail_safe(u, self._fail_safe_cfg)
+        u[lay.U_EGR_CDA_M2] = self.actuators.egr_cda_m2(fs.egr_pct)
+        if not fs.injectors_off:  # hold the last fuel command instead of cutting it
+            u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S] = fuel, pw
+
+    # ---- plant --------------------------------------------------------------------------------
+    def advance(self, n_steps: int) -> int:
+        """Run ``n_steps`` model steps (scenario, plant, sensor dynamics, record) in one njit call.
+
+        :returns: the worst status (``STATUS_OK`` or ``STATUS_STALLED``).
+        :raises ModelError: when the plant reports a non-finite state or MAP out of range.
+        """
+        c = self.compiled
+        status, self.step_index, self.rec_row = advance(
+            self.engine.st, self.engine.params, self.u, self.y, self.dt_s, n_steps,
+            self.step_index, self.sensors.state, self.sensors.params,
+            c.t_s, c.values, c.offsets, c.loop_period_s, c.u_slot, self._scen,
+            self.rec, self.rec_row, self.rec_every, self.extra,
+        )
+        if status >= lay.STATUS_NONFINITE:
+            t = self.step_index * self.dt_s
+            raise ModelError(
+                f"plant stopped at t = {t:.4f} s: {lay.STATUS_NAMES[status]} (MAP "
+                f"{self.y[lay.Y_MAP_KPA]:.2f} kPa, speed {self.y[lay.Y_SPEED_RAD_S]:.1f} rad/s, "
+                f"throttle {self.u[lay.U_THROTTLE_DEG]:.2f} deg)"
+            )
+        if status == lay.STATUS_STALLED and self.stalled_at_s is None:
+            self.stalled_at_s = self.step_index * self.dt_s
+            self.events.append(f"engine stalled at t = {self.stalled_at_s:.4f} s")
+        return status
+
+    # ---- sensors out --------------------------------------------------------------------------
+    def send_due_frames(self, bus: can.BusABC, now_ns: int, tick: int, overruns: int) -> int:
+        """Sample the ADC and send every frame due at ``now_ns`` (sensor frames, status).
+
+        :returns: the number of frames sent.
+        """
+        tx = self.transmitter
+        due = tx.due(now_ns)
+        if not due:
+            return 0
+        n_sensor = len(self.codec.sensor_frames)
+        sampled = False
+        sent = 0
+        for i in due:
+            if i < n_sensor:
+                if not sampled:
+                    self.sensors.sample(self._counts)
+                    self._note_measured()
+                    sampled = True
+                msg = self.codec.encode_sensor_frame(i, self._counts)
+            else:
+                msg = self.codec.encode_status(
+                    tick, overruns, self.fail_safe, self.stalled_at_s is not None,
+                    self.receiver.rejected_total(),
+                )
+            sent += tx.send(bus, msg)
+        return sent
+
+    def _note_measured(self) -> None:
+        values = self.sensors.values()
+        for name, j in _MEAS_SIGNALS:
+            self.extra[j] = values[name]
+
+    # ---- results ------------------------------------------------------------------------------
+    def columns(self) -> tuple[str, ...]:
+        """Column names of :attr:`rec`, in storage order."""
+        return (*lay.Y_NAMES, *SENSOR_COLUMNS, *EXTRA_COLUMNS)
+
+    def result(self, info: dict[str, Any]) -> SimResult:
+        """The recorded rows as a :class:`SimResult` with the log's column order."""
+        stored = self.columns()
+        order = log_columns((*SENSOR_COLUMNS, *EXTRA_COLUMNS))
+        index = [stored.index(name) for name in order]
+        data = np.ascontiguousarray(self.rec[: self.rec_row][:, index])
+        return SimResult(columns=order, data=data, events=list(self.events), info=info)
+
+    def can_counters(self) -> dict[str, Any]:
+        """Per-frame CAN counts for the report: sent/skipped/errors and received/rejected."""
+        return {
+            "tx": self.transmitter.counters,
+            "rx": self.receiver.counters,
+            "command_timeouts": self.receiver.timeouts,
+            "fail_safe_entries": self.fail_safe_entries,
+            "clamped_commands": dict(self.actuators.clamped),
+        }

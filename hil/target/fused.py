@@ -1,0 +1,93 @@
+"""The fused inner loop: scenario -> plant step -> sensor dynamics -> record, all inside one njit call.
+
+Between two I/O events (a frame due, an ECU step, a command received) nothing in Python needs to
+run, so both clocks hand the steps in between to :func:`advance`. The plant kernel
+(:func:`hil.engine.kernel.step`) and the sensor kernel (:func:`hil.io.sensors.sensor_step`) are the
+same functions the per-tick path calls; fusing them only removes the Python call overhead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hil.engine.kernel import EngineState
+from hil.engine.kernel import step as engine_step
+from hil.engine.layout import N_Y, STATUS_NONFINITE
+from hil.engine.params import EngineParams
+from hil.io.sensor_kernel import SensorParams, sensor_step
+from hil.scenario_compiled import sample_into
+
+
+@njit(cache=True)
+def record_row(rec: np.ndarray, row: int, y: np.ndarray, ss: np.ndarray, extra: np.ndarray) -> int:
+    """Copy ``y``, the sensor state ``ss`` and ``extra`` into ``rec[row]``; return the next row.
+
+    Returns ``row`` unchanged when the record array is full (the caller sized it for the run).
+    """
+    if row >= rec.shape[0]:
+        return row
+    n_ss = ss.shape[0]
+    for j in range(N_Y):
+        rec[row, j] = y[j]
+    for j in range(n_ss):
+        rec[row, N_Y + j] = ss[j]
+    for j in range(extra.shape[0]):
+        rec[row, N_Y + n_ss + j] = extra[j]
+    return row + 1
+
+
+@njit(cache=True)
+def advance(
+    st: EngineState,
+    p: EngineParams,
+    u: np.ndarray,
+    y: np.ndarray,
+    dt_s: float,
+    n_steps: int,
+    step_index: int,
+    ss: np.ndarray,
+    sp: SensorParams,
+    cs_t: np.ndarray,
+    cs_v: np.ndarray,
+    cs_off: np.ndarray,
+    loop_period_s: float,
+    u_slot: np.ndarray,
+    scen: np.ndarray,
+    rec: np.ndarray,
+    rec_row: int,
+    rec_every: int,
+    extra: np.ndarray,
+) -> tuple[int, int, int]:
+    """Run ``n_steps`` fixed steps from global step ``step_index``.
+
+    Each step: the scenario inputs with a direct plant slot (``u_slot >= 0``) are sampled at the
+    step's start time ``step_index * dt_s`` into ``u``; the plant steps; the sensor dynamics step;
+    every ``rec_every``-th global step a row is recorded (``y``, ``ss``, ``extra``).
+
+    Returns ``(status, step_index, rec_row)`` after the last step done. A status of
+    ``STATUS_NONFINITE`` or worse stops early (the failing step is not counted); a stall
+    (``STATUS_STALLED``) is reported but the loop goes on at zero speed.
+    """
+    status = 0
+    worst = 0
+    n_in = u_slot.shape[0]
+    for _ in range(n_steps):
+        t_s = step_index * dt_s
+        sample_into(cs_t, cs_v, cs_off, t_s, loop_period_s, scen)
+        for j in range(n_in):
+            slot = u_slot[j]
+            if slot >= 0:
+                v = scen[j]
+                if not np.isnan(v):
+                    u[slot] = v
+        status = engine_step(st, p, u, dt_s, y)
+        if status >= STATUS_NONFINITE:
+            return status, step_index, rec_row
+        if status > worst:
+            worst = status
+        sensor_step(ss, sp, y, dt_s)
+        step_index += 1
+        if rec_every > 0 and step_index % rec_every == 0:
+            rec_row = record_row(rec, rec_row, y, ss, extra)
+    return worst, step_index, rec_row
