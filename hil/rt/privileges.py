@@ -116,8 +116,13 @@ def acquire_privileges(settings: RtSettings) -> PrivilegeState:
     if settings.cpu_dma_latency:
         st.requested["cpu_dma_latency_us"] = 0
         try:
-            f = open(CPU_DMA_LATENCY_PATH, "wb", buffering=0)  # held open for the run
-            f.write(struct.pack("i", 0))
+            # the PM-QoS request lasts while the file stays open: it is closed in release()
+            f = open(CPU_DMA_LATENCY_PATH, "wb", buffering=0)
+            try:
+                f.write(struct.pack("i", 0))
+            except OSError:
+                f.close()
+                raise
             st._dma_file = f
             st.granted["cpu_dma_latency_us"] = 0
         except OSError as err:

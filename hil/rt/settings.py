@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.errors import ConfigError
+
+if TYPE_CHECKING:
+    from hil.config.loader import Config
 
 
 @dataclass(frozen=True)
@@ -89,14 +92,16 @@ class RtSettings:
         return round(self.spin_window_s * 1e9)
 
     @classmethod
-    def from_config(cls, section: Mapping[str, Any]) -> RtSettings:
+    def from_config(cls, section: Mapping[str, Any] | Config) -> RtSettings:
         """Build from the validated ``realtime`` section (``cfg["realtime"]``) or a full ``Config``.
 
         :raises ConfigError: when a cross-field limit is broken (spin window not below the period).
         """
-        tree = section
-        if "realtime" in section and "period_s" not in section:
-            tree = section["realtime"]
+        tree: Mapping[str, Any] = (
+            section.tree["realtime"] if not isinstance(section, Mapping) else section
+        )
+        if "realtime" in tree and "period_s" not in tree:
+            tree = tree["realtime"]
         try:
             policy = tree["overrun_policy"]
             fail = tree["fail_safe"]
