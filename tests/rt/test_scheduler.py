@@ -203,3 +203,19 @@ def test_live_counters_visible_to_the_work(fake_clock: FakeClock) -> None:
     loop.work = w
     loop.run(duration_s=200 * 5e-4)
     assert seen[100] == (0, 0, 0) and seen[102] == (1, 1, 0) and seen[199] == (1, 1, 0)
+
+
+def test_exception_in_the_work_keeps_the_data_and_restores_gc(fake_clock: FakeClock) -> None:
+    class Boom(FakeWork):
+        def tick(self, k: int, n: int, stamps: np.ndarray) -> None:
+            super().tick(k, n, stamps)
+            if k == 30:
+                raise ValueError("plant failed")
+
+    loop = _loop(fake_clock, Boom(fake_clock))
+    with pytest.raises(ValueError, match="plant failed"):
+        loop.run(duration_s=1.0)
+    assert loop.result is not None and loop.result.stop_reason == "exception"
+    assert loop.result.aborted and loop.result.ticks_executed == 30  # completed ticks
+    assert loop.result.recorder.count == 30  # tick 30 never completed its record
+    assert gc.isenabled() and gc.get_freeze_count() == 0
