@@ -316,22 +316,23 @@ ecu:
         - [0, 0]
   ego:                             # closed-loop trim: PI on the switching EGO around a fuel multiplier
     enabled: false                 # paper baseline: open loop
-    switch_voltage_v: 0.45         # below = lean -> add fuel
-    proportional: 0.015            # jump of the multiplier at each rich/lean switch
-    integral_per_s: 0.05           # ramp of the multiplier while lean/rich (5 %/s)
+    switch_voltage_v: 0.5          # below = lean -> add fuel; 0.5 V is lambda = 1 on the sensor curve (model.md F)
+    proportional: 0.01             # jump of the multiplier at each rich/lean switch
+    integral_per_s: 0.04           # ramp while lean/rich (4 %/s): a 10 % injector error is trimmed in ~2.5 s
     integral_limit: 0.25           # |multiplier - 1| <= 0.25
     min_coolant_degc: 70.0         # enable conditions: warm engine,
     min_speed_rpm: 500.0           #   running,
     enable_delay_s: 1.0            #   settled after start,
-    max_throttle_rate_deg_s: 20.0  #   no throttle transient ...
+    max_throttle_rate_deg_s: 20.0  #   no throttle transient (rate of the filtered TPS) ...
+    throttle_filter_s: 0.05        #   (TPS low-pass for that rate: 10-bit noise alone is 22 deg/s raw)
     transient_hold_s: 0.5          #   ... for this long (the integrator is frozen meanwhile)
   idle:                            # idle-speed PI on rpm through the IAC, active at closed throttle
     enabled: true
     target_rpm: 700.0
     throttle_threshold_deg: 1.0    # active when TPS < this
     feed_forward_pct: 16.9         # 27 counts: warm no-load idle at 700 rpm (model.md c)
-    kp_pct_per_rpm: 0.05           # crossover ~4 rad/s, phase margin ~60 deg (hil/ecu/controller.py)
-    ki_pct_per_rpm_s: 0.08         # PI zero at 1.6 rad/s
+    kp_pct_per_rpm: 0.035          # reasoned, then checked in lockstep with the plant (hil/ecu/controller.py)
+    ki_pct_per_rpm_s: 0.07         # PI zero at 2 rad/s
     min_pct: 0.0
     max_pct: 100.0
     hold_pct: 32.5                 # TPS open: the paper's 52 counts

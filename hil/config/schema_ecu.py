@@ -73,6 +73,7 @@ ECU: dict[str, Any] = {
         "min_speed_rpm": Num(0.0, 20000.0, unit="rpm"),
         "enable_delay_s": Num(0.0, 600.0, unit="s"),
         "max_throttle_rate_deg_s": Num(0.0, 10000.0, unit="deg/s", lo_open=True),
+        "throttle_filter_s": Num(0.0, 10.0, unit="s", lo_open=True),
         "transient_hold_s": Num(0.0, 60.0, unit="s"),
     },
     "idle": {

@@ -52,6 +52,7 @@ class EgoTrim:
     min_speed_rpm: float
     enable_delay_s: float
     max_throttle_rate_deg_s: float
+    throttle_filter_s: float
     transient_hold_s: float
 
 

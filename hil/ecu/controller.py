@@ -21,8 +21,12 @@ One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, ou
    to f1 with the time constant eps*tau_f.
 3. **EGO trim.** A PI on the switching sensor's rich/lean state: while lean the multiplier ramps up
    at ``integral_per_s`` and jumps by ``proportional`` (the P term of a sign error); while rich
-   the reverse. Enabled only when warm, running, settled after start and with no throttle
-   transient; otherwise the integrator is frozen (its learned value kept) and the P term dropped.
+   the reverse. With the defaults (0.5 V switch point, 1 % jump, 4 %/s) and injectors flowing
+   10 % more than the ECU believes, the lockstep idle settles at a multiplier of 0.910 (1/1.1 =
+   0.909) and a mean port A/F of 14.61, limit-cycling between ~14.0 and ~15.1. Enabled only
+   when warm, running, settled after start and with no throttle transient (the rate of a 50 ms
+   low-pass filtered TPS, so ADC noise is not a transient); otherwise the integrator is frozen
+   (its learned value kept) and the P term dropped.
 4. **Spark** = sigma_MBT(N, MAP) + correction(EGR command), clamped to the ECU's advance limits.
 5. **EGR** from its (N, MAP) schedule (all zero by default: off).
 6. **Idle speed.** At closed throttle (TPS below ``idle.throttle_threshold_deg``) a PI on rpm drives
@@ -36,8 +40,13 @@ One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, ou
    speed is damped by ~0.82 N m per rad/s: a DC gain of 3.0 rad/s (29 rpm) per % and a time
    constant Je/0.82 = 0.12 s. The manifold lags with ~0.22 s at 700 rpm (45 ms at 2500 rpm scaled
    with 1/(w*eta_v)), and the induction-to-power delay of 360 deg is 86 ms. For that plant,
-   kp = 0.05 %/rpm and ki = 0.08 %/(rpm s) give a crossover near 4 rad/s with ~60 deg of phase
-   margin (the PI zero at 1.6 rad/s); a 20 N m load step needs ~8 % more IAC, recovered in ~1 s.
+   kp = 0.05 %/rpm and ki = 0.08 %/(rpm s) would give a crossover near 4 rad/s with ~60 deg of
+   phase margin. In lockstep with the plant (io sensors, 20 N m load step at idle) that was
+   underdamped: the torque also lags through the wall film (the fuel follows the metered air, the
+   port fuel follows the film) and the speed dip lengthens every crank-angle delay. The defaults
+   are therefore kp = 0.035 %/rpm, ki = 0.07 %/(rpm s): idle within 694-707 rpm, the load step
+   dips to ~460 rpm and is back inside 700 +- 50 rpm 1.3 s later, needing ~8 % more IAC (the
+   estimate above). A deeper dip needs a faster torque path (an idle spark reserve), not more gain.
 7. **Output conditioning.** Fuel per injection ``m = mdot_fi*4*pi/(w*ncyl)``, pulse width
    ``m/q_inj + dead time`` (no pulse when m = 0), limited by ``max_pulse_width_ms`` and by
    ``max_duty`` of the 720 deg cycle; SOI-to-IVC from the calibration; every command clamped.
@@ -92,7 +101,7 @@ class ReferenceEcu:
         self._film_g_s = 0.0
         self._ego_int = 0.0
         self._ego_transient_t_s = -math.inf
-        self._prev_tps_deg: float | None = None
+        self._tps_filt_deg: float | None = None
         self._idle_int_pct = 0.0
         self._rev_cut = False
 
@@ -150,12 +159,16 @@ class ReferenceEcu:
         )
 
         # ---- 3. EGO trim ------------------------------------------------------------------------
-        if self._prev_tps_deg is not None and dt > 0.0:
-            rate = (tps_deg - self._prev_tps_deg) / dt
-            if abs(rate) > cal.ego.max_throttle_rate_deg_s:
-                self._ego_transient_t_s = t_s
-        self._prev_tps_deg = tps_deg
+        # throttle rate from a first-order filter, d(filt)/dt = (tps - filt)/tau: the raw
+        # difference of two 10-bit samples 5 ms apart is 22 deg/s of noise alone
         ego = cal.ego
+        if self._tps_filt_deg is None:
+            self._tps_filt_deg = tps_deg
+        rate_deg_s = (tps_deg - self._tps_filt_deg) / ego.throttle_filter_s
+        if abs(rate_deg_s) > ego.max_throttle_rate_deg_s:
+            self._ego_transient_t_s = t_s
+        self._tps_filt_deg += (tps_deg - self._tps_filt_deg) * (
+            1.0 - math.exp(-dt / ego.throttle_filter_s))
         ego_active = (
             ego.enabled and not e2_stale and not bad_ego and not bad_ect and not fuel_cut
             and ect_degc >= ego.min_coolant_degc and speed_rpm >= ego.min_speed_rpm

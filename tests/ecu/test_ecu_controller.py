@@ -109,6 +109,14 @@ def test_egr_schedule_and_spark_correction(tree: dict[str, Any]) -> None:
     assert out.spark_adv_deg == pytest.approx(27.8 + 10.0, abs=1e-9)  # egr_correction(50 %) = 10
 
 
+def test_adc_noise_on_tps_is_not_a_transient(ego_cal: EcuCalibration) -> None:
+    ecu = ReferenceEcu(ego_cal)
+    lsb = 0.10997  # 10-bit TPS: one count toggling every step is 22 deg/s raw
+    outs = [ecu.step(warm(ego_v=0.1, throttle_deg=5.0 + lsb * (k % 2)), k * PERIOD_S)
+            for k in range(400)]
+    assert all(out.ego_active for out in outs[200:])
+
+
 def test_spark_clamped_to_the_ecu_limits(tree: dict[str, Any]) -> None:
     tree["ecu"]["spark"]["max_advance_deg"] = 30.0
     out = ReferenceEcu(calibration_from_config(tree)).step(warm(speed_rpm=4000.0, map_kpa=30.0), 0)
@@ -129,12 +137,12 @@ def test_idle_pi_opens_iac_when_rpm_is_low(cal: EcuCalibration) -> None:
     low = warm(speed_rpm=600.0, throttle_deg=0.0, maf_g_s=3.8)
     first = ecu.step(low, 0.0)
     assert first.idle_active
-    # ff 16.9 + kp*100 rpm (5 %) + ki*100 rpm*5 ms (0.04 %)
-    assert first.iac_pct == pytest.approx(16.9 + 5.0 + 0.04, abs=1e-9)
+    # ff 16.9 + kp*100 rpm (3.5 %) + ki*100 rpm*5 ms (0.035 %)
+    assert first.iac_pct == pytest.approx(16.9 + 3.5 + 0.035, abs=1e-9)
     last = run(ecu, low, 199, t0_s=PERIOD_S)
-    assert last.iac_pct == pytest.approx(16.9 + 5.0 + 200 * 0.04, abs=1e-9)
+    assert last.iac_pct == pytest.approx(16.9 + 3.5 + 200 * 0.035, abs=1e-9)
     at_target = ecu.step(low._replace(speed_rpm=700.0), 200 * PERIOD_S)
-    assert at_target.iac_pct == pytest.approx(16.9 + 200 * 0.04, abs=1e-9)  # the integral stays
+    assert at_target.iac_pct == pytest.approx(16.9 + 200 * 0.035, abs=1e-9)  # the integral stays
 
 
 def test_idle_pi_is_bounded_with_anti_windup(cal: EcuCalibration) -> None:
@@ -142,11 +150,11 @@ def test_idle_pi_is_bounded_with_anti_windup(cal: EcuCalibration) -> None:
     stall = warm(speed_rpm=200.0, throttle_deg=0.0, maf_g_s=1.0)
     out = run(ecu, stall, 20000)  # 100 s far below target
     assert out.iac_pct == pytest.approx(100.0, abs=1e-12)
-    # integration stopped when ff + P + I reached 100 %: I <= 100 - 16.9 - 25 + one step (0.2)
-    assert 58.1 <= ecu.idle_integrator_pct <= 58.1 + 0.2 + 1e-9
+    # integration stopped when ff + P + I reached 100 %: I <= 100 - 16.9 - 17.5 + one step (0.175)
+    assert 65.6 <= ecu.idle_integrator_pct <= 65.6 + 0.175 + 1e-9
     # so it comes off the limit at the first step above target
     over = ecu.step(stall._replace(speed_rpm=800.0), 100.0)
-    assert over.iac_pct < 100.0 - 5.0 + 1e-9
+    assert over.iac_pct < 100.0 - 3.5 + 1e-9
     low = run(ReferenceEcu(cal), warm(speed_rpm=3000.0, throttle_deg=0.0), 2000)
     assert low.iac_pct == 0.0
 
@@ -174,8 +182,8 @@ def test_ego_trim_adds_fuel_when_lean_after_enable_delay(ego_cal: EcuCalibration
     assert not before.ego_active and before.ego_multiplier == 1.0
     out = run(ecu, lean, 101, t0_s=1.0)  # 101 active steps
     assert out.ego_active
-    # integral 0.05/s * 5 ms per step, plus the 0.015 proportional jump
-    assert out.ego_multiplier == pytest.approx(1.0 + 101 * 0.05 * PERIOD_S + 0.015, abs=1e-12)
+    # integral 0.04/s * 5 ms per step, plus the 0.01 proportional jump
+    assert out.ego_multiplier == pytest.approx(1.0 + 101 * 0.04 * PERIOD_S + 0.01, abs=1e-12)
     assert out.fuel_desired_g_s == pytest.approx(15.2 / 14.6 * out.ego_multiplier, rel=1e-12)
 
 
@@ -186,7 +194,7 @@ def test_ego_trim_removes_fuel_when_rich_and_is_clamped(ego_cal: EcuCalibration)
     assert ecu.ego_integrator == pytest.approx(-0.25, abs=1e-12)
     assert out.ego_multiplier == pytest.approx(0.75, abs=1e-12)
     lean = ecu.step(warm(ego_v=0.1), 2000 * PERIOD_S)
-    assert lean.ego_multiplier == pytest.approx(0.75 + 0.00025 + 0.015, abs=1e-12)
+    assert lean.ego_multiplier == pytest.approx(0.75 + 0.0002 + 0.01, abs=1e-12)
 
 
 def test_ego_trim_frozen_on_cold_engine_and_throttle_transient(ego_cal: EcuCalibration) -> None:
@@ -195,13 +203,15 @@ def test_ego_trim_frozen_on_cold_engine_and_throttle_transient(ego_cal: EcuCalib
     ecu = ReferenceEcu(ego_cal)
     run(ecu, warm(ego_v=0.1), 300)  # 1.0 .. 1.495 s active: 100 steps
     learned = ecu.ego_integrator
-    assert learned == pytest.approx(100 * 0.00025, abs=1e-12)
-    tip = ecu.step(warm(ego_v=0.1, throttle_deg=20.0), 300 * PERIOD_S)  # 3000 deg/s
-    assert not tip.ego_active and tip.ego_multiplier == pytest.approx(1.0 + learned, abs=1e-12)
-    held = run(ecu, warm(ego_v=0.1, throttle_deg=20.0), 99, t0_s=301 * PERIOD_S)
-    assert not held.ego_active  # 0.5 s hold after the transient
-    again = ecu.step(warm(ego_v=0.1, throttle_deg=20.0), 400 * PERIOD_S)
-    assert again.ego_active
+    assert learned == pytest.approx(100 * 0.0002, abs=1e-12)
+    # a 5 -> 20 deg step: the filtered-TPS rate is 15 deg / 0.05 s = 300 deg/s, and stays above
+    # 20 deg/s for 0.05 s * ln(15) = 0.135 s (27 steps); then the 0.5 s hold (100 steps)
+    steps = [ecu.step(warm(ego_v=0.1, throttle_deg=20.0), (300 + k) * PERIOD_S) for k in range(140)]
+    assert not steps[0].ego_active
+    assert steps[0].ego_multiplier == pytest.approx(1.0 + learned, abs=1e-12)
+    first_active = next(k for k, out in enumerate(steps) if out.ego_active)
+    assert first_active == 27 + 100
+    assert ecu.ego_integrator == pytest.approx(learned + (140 - first_active) * 0.0002, abs=1e-12)
 
 
 # ---- transient fuel compensation --------------------------------------------------------------
