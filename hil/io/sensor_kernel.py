@@ -145,6 +145,9 @@ class SensorParams(NamedTuple):
     max_ego: float
 
 
+N_PARAMS: Final = 41
+assert len(SensorParams._fields) == N_PARAMS
+
 @njit(cache=True)
 def _lag_gain(dt_s: float, tau_s: float) -> float:
     """The exact first-order-hold gain 1 - exp(-dt/tau); 1 (no lag) when tau is 0."""
@@ -306,3 +309,37 @@ def adc_counts(
     counts[C_TMAN] = _digital(ss[S_TMAN_K] - off_k, sp.temp_lsb_k)
     counts[C_TCOOL] = _digital(ss[S_TCOOL_K] - off_k, sp.temp_lsb_k)
     counts[C_TAMB] = _digital(ss[S_TAMB_K] - off_k, sp.temp_lsb_k)
+
+
+# ---- packed entry points: the parameters as one float64 array ----------------------------------
+# Unboxing a NamedTuple of 41 floats costs ~3 us per call from Python, an array ~0.2 us. A Python
+# caller (the per-tick path) therefore passes ``np.array(params)``; njit callers pass the record.
+
+
+@njit(cache=True)
+def params_from_array(a: F64Array) -> SensorParams:
+    """The :class:`SensorParams` record from ``np.array(params, dtype=float64)`` (field order)."""
+    return SensorParams(
+        a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12],
+        a[13], a[14], a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22], a[23],
+        a[24], a[25], a[26], a[27], a[28], a[29], a[30], a[31], a[32], a[33], a[34],
+        a[35], a[36], a[37], a[38], a[39], a[40]
+    )
+
+
+@njit(cache=True)
+def sensor_step_packed(ss: F64Array, sp_a: F64Array, y: F64Array, dt_s: float) -> None:
+    """:func:`sensor_step` with the parameters as a float64 array (see :func:`params_from_array`)."""
+    sensor_step(ss, params_from_array(sp_a), y, dt_s)
+
+
+@njit(cache=True)
+def sensor_reset_packed(ss: F64Array, sp_a: F64Array, y: F64Array) -> None:
+    """:func:`sensor_reset` with the parameters as a float64 array."""
+    sensor_reset(ss, params_from_array(sp_a), y)
+
+
+@njit(cache=True)
+def adc_counts_packed(ss: F64Array, sp_a: F64Array, noise_lsb: F64Array, counts: I64Array) -> None:
+    """:func:`adc_counts` with the parameters as a float64 array."""
+    adc_counts(ss, params_from_array(sp_a), noise_lsb, counts)

@@ -114,6 +114,8 @@ class SensorModel:
     def __init__(self, tree: Mapping[str, Any], seed: int | None = None) -> None:
         #: the kernel parameter record (a NamedTuple of floats)
         self.params: SensorParams = build_params(tree)
+        #: the same record as one float64 array, for the cheaper packed kernels
+        self.params_array: npt.NDArray[np.float64] = np.array(self.params, dtype=np.float64)
         #: the sensor state, indices S_* of :mod:`hil.io.sensor_kernel`
         self.state: npt.NDArray[np.float64] = np.zeros(sk.N_S)
         #: ADC resolution in bits per ADC signal name (checked against the DBC by the codec)
@@ -129,12 +131,12 @@ class SensorModel:
 
     def reset(self, y: npt.NDArray[np.float64]) -> None:
         """Put every lag at the steady value of the plant outputs ``y`` (float64[N_Y])."""
-        sk.sensor_reset(self.state, self.params, y)
+        sk.sensor_reset_packed(self.state, self.params_array, y)
         self._counts[:] = 0
 
     def step(self, y: npt.NDArray[np.float64], dt_s: float) -> None:
         """Advance the sensors by ``dt_s`` seconds with the plant outputs ``y`` of this step."""
-        sk.sensor_step(self.state, self.params, y, dt_s)
+        sk.sensor_step_packed(self.state, self.params_array, y, dt_s)
 
     def sample(self, counts_out: npt.NDArray[np.int64]) -> None:
         """Sample the ADC into ``counts_out`` (int64[N_C]): one raw CAN value per DBC signal.
@@ -147,7 +149,7 @@ class SensorModel:
         if self.noise_on:
             self._rng.random(out=self._noise)
             self._noise -= 0.5
-        sk.adc_counts(self.state, self.params, self._noise, counts_out)
+        sk.adc_counts_packed(self.state, self.params_array, self._noise, counts_out)
         self._counts[:] = counts_out
 
     def values(self) -> dict[str, float]:

@@ -211,3 +211,28 @@ def test_kernel_runs_without_y_time_or_crank() -> None:
         m.step(y, 5e-4)
     assert m.state[sk.S_TIME_S] == pytest.approx(0.05, abs=1e-12)
     assert m.state[sk.S_SPEED_RPM] == pytest.approx(263.5 * 30 / math.pi, rel=1e-9)
+
+
+def test_packed_parameters_and_a_fused_njit_loop_agree(tree: dict[str, Any]) -> None:
+    from numba import njit
+
+    @njit
+    def fused(ss: np.ndarray, sp: sk.SensorParams, ys: np.ndarray, dt_s: float) -> None:
+        # what a runner does: the sensor kernel called from its own njit loop
+        for k in range(ys.shape[0]):
+            sk.sensor_step(ss, sp, ys[k], dt_s)
+
+    a, b = SensorModel(tree, 5), SensorModel(tree, 5)
+    assert sk.params_from_array(a.params_array) == a.params
+    ys = np.array([make_y(map_kpa=25.0 + 0.1 * k, af_exh=13.0 + 0.02 * k,
+                          speed_rad_s=260.0 + k) for k in range(300)])
+    a.reset(ys[0])
+    b.reset(ys[0])
+    fused(a.state, a.params, ys, 5e-4)
+    for yk in ys:
+        b.step(yk, 5e-4)
+    np.testing.assert_array_equal(a.state, b.state)
+    # a ramp of 0.1 kPa per step through the 2 ms lag: the discrete steady lag behind the last
+    # input is 0.1 e^-a / (1 - e^-a), a = dt/tau = 0.25 (0.35 kPa; 0.4 kPa in continuous time)
+    g = math.exp(-0.25)
+    assert a.state[sk.S_MAP_KPA] == pytest.approx(54.9 - 0.1 * g / (1 - g), abs=1e-9)
