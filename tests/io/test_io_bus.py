@@ -32,3 +32,28 @@ def test_unknown_interface() -> None:
 
 def test_vcan_available_is_false_without_the_device() -> None:
     assert vcan_available("hilnodev0") is False
+
+
+@pytest.mark.vcan
+@pytest.mark.skipif(not vcan_available("vcan0"), reason="no SocketCAN vcan0 here")
+def test_back_to_back_on_vcan0(db: object, tree: dict[str, object]) -> None:
+    import numpy as np
+
+    from hil.io import sensor_kernel as sk
+    from hil.io.codec import Codec
+    from hil.io.tx import SensorTransmitter
+
+    codec = Codec(db, tree)  # type: ignore[arg-type]
+    ecu = open_bus(interface="socketcan", channel="vcan0", can_filters=[
+        {"can_id": 0x100, "can_mask": 0x7FF, "extended": False}])
+    hil = open_bus(interface="socketcan", channel="vcan0")
+    try:
+        counts = np.zeros(sk.N_C, dtype=np.int64)
+        counts[sk.C_SPEED] = 4000
+        assert SensorTransmitter(codec).send(hil, codec.encode_sensor_frame(0, counts))
+        msg = ecu.recv(1.0)
+        assert msg is not None and msg.arbitration_id == 0x100
+        assert db.decode_message(0x100, msg.data)["EngineSpeed"] == 1000.0  # type: ignore[attr-defined]
+    finally:
+        ecu.shutdown()
+        hil.shutdown()
