@@ -113,6 +113,11 @@ class RealtimeStats:
         """Mean wake-up latency over all cycles."""
         return self.sum_latency_us / self.cycles if self.cycles else 0.0
 
+    def __str__(self) -> str:
+        return (f"cycles {self.cycles}, overruns {self.overruns} (skipped {self.skipped_releases}), "
+                f"wake-up latency avg {self.avg_latency_us:.0f} us max {self.max_latency_us:.0f} us, "
+                f"sent {self.frames_sent}, rx errors {self.rx_errors}, tx errors {self.tx_errors}")
+
 
 class EcuNode:
     """The reference ECU on CAN: sensor frames in, ECU_Command out.
@@ -240,8 +245,12 @@ class EcuNode:
         return frame
 
     # ---- real time ------------------------------------------------------------------------------
-    def run_realtime(self, bus: can.BusABC, stop: threading.Event | float) -> RealtimeStats:
+    def run_realtime(
+        self, bus: can.BusABC, stop: threading.Event | float, *, duration_s: float | None = None
+    ) -> RealtimeStats:
         """Run the ECU on ``bus`` at ``ecu.period_s`` until ``stop`` is set or has elapsed (s).
+
+        ``duration_s`` bounds a run that an event stops (whichever comes first).
 
         Releases are absolute (``t0 + k*period``) on ``time.perf_counter_ns``; between releases the
         loop waits in ``bus.recv`` and takes sensor frames as they come. The controller time of a
@@ -252,9 +261,10 @@ class EcuNode:
         """
         stats = RealtimeStats()
         period_ns = round(self.cal.period_s * NANOSECONDS_IN_SECOND)
-        duration_ns = None if isinstance(stop, threading.Event) else round(
-            float(stop) * NANOSECONDS_IN_SECOND)
         event = stop if isinstance(stop, threading.Event) else None
+        if not isinstance(stop, threading.Event):
+            duration_s = float(stop) if duration_s is None else min(float(stop), duration_s)
+        duration_ns = None if duration_s is None else round(duration_s * NANOSECONDS_IN_SECOND)
         t0 = time.perf_counter_ns()
         k = 0
         while True:

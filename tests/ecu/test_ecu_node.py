@@ -144,3 +144,29 @@ def test_run_realtime_counts_bus_errors(db: Any, cal: EcuCalibration) -> None:
     assert stats.cycles >= 1
     assert stats.tx_errors == stats.cycles and stats.frames_sent == 0
     assert stats.rx_errors >= stats.cycles
+
+
+def test_ecu_process_on_virtual_bus(db: Any) -> None:
+    from hil.config import load_config
+    from hil.ecu.process import run_ecu_process
+
+    channel = f"ecu-proc-{uuid.uuid4().hex}"
+    with can.Bus(interface="virtual", channel=channel) as hil_bus:
+        stats = run_ecu_process(load_config(), {"interface": "virtual", "channel": channel},
+                                duration_s=0.05)
+        replies = []
+        while (msg := hil_bus.recv(timeout=0.0)) is not None:
+            replies.append(msg)
+    assert stats.cycles >= 1 and stats.frames_sent == stats.cycles == len(replies)
+    assert all(m.arbitration_id == 0x200 for m in replies)
+    assert "cycles" in str(stats)
+
+
+def test_ecu_process_bad_bus_is_a_bus_error() -> None:
+    from hil.config import load_config
+    from hil.ecu.process import run_ecu_process
+    from hil.errors import BusError
+
+    with pytest.raises(BusError, match="cannot open the CAN bus"):
+        run_ecu_process(load_config(), {"interface": "no-such-interface", "channel": "x"},
+                        duration_s=0.01)
