@@ -156,7 +156,9 @@ class DataPath:
         self.fail_safe = False
         self.fail_safe_entries = 0
         self.stalled_at_s: float | None = None
-        self.events: list[str] = []
+        #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
+        self.events: list[dict[str, Any]] = []
+        self._tx_msgs: list[can.Message] = []
         self._fail_safe_cfg: Mapping[str, Any] = {
             "spark_adv_deg": self.rt.fail_safe.spark_adv_deg,
             "iac_pct": self.rt.fail_safe.iac_pct,
@@ -229,18 +231,25 @@ class DataPath:
                 self.fail_safe = True
                 self.fail_safe_entries += 1
                 self.extra[E_FAILSAFE] = 1.0
-                self.events.append(f"fail-safe entered at t = {t_s:.4f} s (no valid ECU command)")
+                self._event(
+                    "fail_safe_entered", f"fail-safe entered at t = {t_s:.4f} s (no valid ECU command)"
+                )
             self._apply_fail_safe()
             return
         if self.fail_safe:
             self.fail_safe = False
             self.extra[E_FAILSAFE] = 0.0
-            self.events.append(f"fail-safe left at t = {t_s:.4f} s (valid ECU commands again)")
+            self._event("fail_safe_left", f"fail-safe left at t = {t_s:.4f} s (valid ECU commands again)")
         cmd = rx.latest
         self.apply_scenario_inputs(t_s, cmd)
         e = self.extra
         e[E_PW], e[E_SPARK], e[E_SOI] = cmd.pulse_width_ms, cmd.spark_adv_deg, cmd.soi_to_ivc_deg
         e[E_EGR], e[E_IAC] = cmd.egr_pct, cmd.iac_pct
+
+    def _event(self, kind: str, text: str) -> None:
+        self.events.append(
+            {"t_s": self.step_index * self.dt_s, "step": self.step_index, "kind": kind, "text": text}
+        )
 
     def _apply_fail_safe(self) -> None:
         u, fs = self.u, self.rt.fail_safe
@@ -273,36 +282,46 @@ class DataPath:
             )
         if status == lay.STATUS_STALLED and self.stalled_at_s is None:
             self.stalled_at_s = self.step_index * self.dt_s
-            self.events.append(f"engine stalled at t = {self.stalled_at_s:.4f} s")
+            self._event("engine_stalled", f"engine stalled at t = {self.stalled_at_s:.4f} s")
         return status
 
     # ---- sensors out --------------------------------------------------------------------------
-    def send_due_frames(self, bus: can.BusABC, now_ns: int, tick: int, overruns: int) -> int:
-        """Sample the ADC and send every frame due at ``now_ns`` (sensor frames, status).
+    def encode_due_frames(self, now_ns: int, tick: int, overruns: int) -> list[can.Message]:
+        """Sample the ADC once and encode every frame due at ``now_ns`` (sensor frames, status).
 
-        :returns: the number of frames sent.
+        :returns: the encoded (preallocated) messages, in a list reused by the next call.
         """
-        tx = self.transmitter
-        due = tx.due(now_ns)
+        out = self._tx_msgs
+        out.clear()
+        due = self.transmitter.due(now_ns)
         if not due:
-            return 0
+            return out
         n_sensor = len(self.codec.sensor_frames)
         sampled = False
-        sent = 0
         for i in due:
             if i < n_sensor:
                 if not sampled:
                     self.sensors.sample(self._counts)
                     self._note_measured()
                     sampled = True
-                msg = self.codec.encode_sensor_frame(i, self._counts)
+                out.append(self.codec.encode_sensor_frame(i, self._counts))
             else:
-                msg = self.codec.encode_status(
+                out.append(self.codec.encode_status(
                     tick, overruns, self.fail_safe, self.stalled_at_s is not None,
                     self.receiver.rejected_total(),
-                )
-            sent += tx.send(bus, msg)
+                ))
+        return out
+
+    def send_frames(self, bus: can.BusABC, msgs: list[can.Message]) -> int:
+        """Send encoded frames; errors are counted per frame, never raised. Returns frames sent."""
+        sent = 0
+        for msg in msgs:
+            sent += self.transmitter.send(bus, msg)
         return sent
+
+    def send_due_frames(self, bus: can.BusABC, now_ns: int, tick: int, overruns: int) -> int:
+        """:meth:`encode_due_frames` then :meth:`send_frames`; returns the frames sent."""
+        return self.send_frames(bus, self.encode_due_frames(now_ns, tick, overruns))
 
     def _note_measured(self) -> None:
         values = self.sensors.values()
@@ -320,7 +339,8 @@ class DataPath:
         order = log_columns((*SENSOR_COLUMNS, *EXTRA_COLUMNS))
         index = [stored.index(name) for name in order]
         data = np.ascontiguousarray(self.rec[: self.rec_row][:, index])
-        return SimResult(columns=order, data=data, events=list(self.events), info=info)
+        events = [str(e["text"]) for e in self.events]
+        return SimResult(columns=order, data=data, events=events, info=info)
 
     def can_counters(self) -> dict[str, Any]:
         """Per-frame CAN counts for the report: sent/skipped/errors and received/rejected."""

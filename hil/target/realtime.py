@@ -1,0 +1,267 @@
+"""The real-time HIL target: the data path at a 0.5 ms tick on the wall clock, over any python-can bus.
+
+One tick (design.md section 2): drain the command frames (bounded) -> actuators -> plant step(s)
+-> sensors -> ADC -> encode the frames that are due -> send -> (bus log) -> wait. Sensor frames go
+out from the loop itself at their DBC periods; there are no threads and no periodic tasks. The
+scheduler (:mod:`hil.rt.scheduler`) owns the clock, the overrun policy and the per-tick record;
+this module owns the work of a tick and the run around it (bus, logs, report).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from hil.config import Config
+from hil.errors import BusError, HilError
+from hil.io.bus import open_bus
+from hil.rt.record import PH_ENCODE, PH_MODEL, PH_RECORD, PH_RX, PH_TX
+from hil.rt.report import build_report, plot_histogram, write_report
+from hil.rt.scheduler import LIVE_OVERRUNS, RealTimeLoop, StopFlag, install_stop_handlers
+from hil.rt.settings import RtSettings
+from hil.scenario import Scenario, load_scenario
+from hil.target.datapath import E_FAILSAFE, DataPath
+from hil.target.recorder import write_log
+
+LOGGER = logging.getLogger(__name__)
+
+#: a run without a duration keeps at most this much signal log (the deadline record is separate)
+MAX_LOG_S = 600.0
+
+
+@dataclass(frozen=True)
+class TargetOptions:
+    """What one ``hil run`` does besides the configuration and the bus."""
+
+    scenario: str = "paper_tipin"
+    duration_s: float | None = None
+    loop: bool = False
+    report: str | None = None
+    log: str | None = None
+    record_period_s: float = 1e-3
+    bus_log: str | None = None
+    seed: int | None = 0
+    open_loop: bool = False
+    #: install SIGINT/SIGTERM handlers (only possible in the main thread)
+    handle_signals: bool = True
+    #: print progress lines (start, end)
+    verbose: bool = True
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> TargetOptions:
+        """The options of ``hil run`` / ``hil demo``."""
+        return cls(
+            scenario=args.scenario,
+            duration_s=args.duration,
+            loop=bool(args.loop),
+            report=args.report,
+            log=args.log,
+            record_period_s=args.record_period,
+            bus_log=args.bus_log,
+            seed=args.seed,
+            open_loop=bool(getattr(args, "open_loop", False)),
+        )
+
+
+class TargetWork:
+    """The work of one tick, for :class:`hil.rt.scheduler.RealTimeLoop`.
+
+    :param dp: the data path (initialised).
+    :param bus: the CAN bus.
+    :param writer: an optional python-can writer (``can.Logger``) for the bus log.
+    """
+
+    def __init__(self, dp: DataPath, bus: can.BusABC, writer: can.Listener | None = None) -> None:
+        self.dp = dp
+        self.bus = bus
+        self.writer = writer
+        self.loop: RealTimeLoop | None = None
+        self._n_events = 0
+        self._rx_for_log: list[can.Message] = []
+        self.clock = time.perf_counter_ns
+
+    def tick(self, k: int, n_model_steps: int, stamps: np.ndarray) -> None:
+        """Release ``k``: rx, ``n_model_steps`` plant steps, encode, tx, bus log."""
+        dp, clock = self.dp, self.clock
+        now = clock()
+        bus: Any = self.bus if dp.with_ecu else None
+        if self.writer is not None and bus is not None:
+            bus = _Tap(bus, self.writer)
+        dp.service_commands(bus, now)
+        stamps[PH_RX] = clock()
+        dp.advance(n_model_steps)
+        stamps[PH_MODEL] = clock()
+        loop = self.loop
+        overruns = int(loop.live[LIVE_OVERRUNS]) if loop is not None else 0
+        msgs = dp.encode_due_frames(now, k, overruns)
+        stamps[PH_ENCODE] = clock()
+        dp.send_frames(self.bus, msgs)
+        stamps[PH_TX] = clock()
+        if self.writer is not None:
+            for msg in msgs:
+                self.writer.on_message_received(msg)
+        if len(dp.events) != self._n_events and loop is not None:
+            for e in dp.events[self._n_events :]:
+                loop.add_event(k, str(e["kind"]), t_s=round(float(e["t_s"]), 6), text=e["text"])
+            self._n_events = len(dp.events)
+        stamps[PH_RECORD] = clock()
+
+
+class _Tap:
+    """A read-only view of a bus whose ``recv`` also hands every frame to a bus-log writer."""
+
+    def __init__(self, bus: can.BusABC, writer: can.Listener) -> None:
+        self._bus = bus
+        self._writer = writer
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        msg = self._bus.recv(timeout)
+        if msg is not None:
+            self._writer.on_message_received(msg)
+        return msg
+
+
+def prepare(cfg: Config, options: TargetOptions) -> tuple[DataPath, Scenario, float | None]:
+    """Build and initialise the data path for a real-time run (not real-time work: JIT, trim)."""
+    scenario = load_scenario(options.scenario)
+    if options.loop and not scenario.loop:
+        scenario = dataclasses.replace(scenario, loop=True)
+    duration_s = options.duration_s
+    if duration_s is None and not scenario.loop:
+        duration_s = scenario.duration_s
+    log_s = duration_s if duration_s is not None else MAX_LOG_S
+    dp = DataPath(
+        cfg, scenario, dt_s=float(cfg.get("realtime.period_s")),
+        record_period_s=options.record_period_s, seed=options.seed,
+        with_ecu=not options.open_loop,
+        record_rows=math.ceil(min(log_s, MAX_LOG_S) / options.record_period_s) + 2,
+    )
+    dp.initialise()
+    _warm_up(dp)
+    return dp, scenario, duration_s
+
+
+def _warm_up(dp: DataPath) -> None:
+    """Run every code path once (JIT, cantools, python-can) on a throw-away copy of the state.
+
+    The state arrays are restored afterwards, so the run starts exactly at the trimmed state.
+    """
+    saved = [a.copy() for a in dp.engine.st]
+    saved_u, saved_y = dp.u.copy(), dp.y.copy()
+    saved_ss = dp.sensors.state.copy()
+    saved_row, saved_step = dp.rec_row, dp.step_index
+    bus = can.Bus(interface="virtual", channel=f"hil-warmup-{id(dp)}")
+    try:
+        for k in range(20):
+            dp.service_commands(bus if dp.with_ecu else None, k * dp.dt_ns)
+            dp.advance(1)
+            dp.encode_due_frames(k * dp.dt_ns, k, 0)
+    finally:
+        bus.shutdown()
+    for arr, old in zip(dp.engine.st, saved, strict=True):
+        arr[...] = old
+    dp.u[:], dp.y[:] = saved_u, saved_y
+    dp.sensors.state[:] = saved_ss
+    dp.rec_row, dp.step_index = saved_row, saved_step
+    dp.rec[saved_row:] = 0.0
+    dp.events.clear()
+    dp.fail_safe = False
+    dp.fail_safe_entries = 0
+    dp.extra[E_FAILSAFE] = 0.0
+    # a fresh receiver and transmitter: counters and schedules start with the run
+    dp.receiver = type(dp.receiver)(dp.codec, dp.actuators, dp.rt.command_timeout_s)
+    dp.transmitter = type(dp.transmitter)(dp.codec)
+    dp.actuators.clamped = dict.fromkeys(dp.actuators.clamped, 0)
+
+
+def run_target(
+    cfg: Config,
+    bus_config: dict[str, Any],
+    options: TargetOptions,
+    *,
+    bus: can.BusABC | None = None,
+    stop_flag: StopFlag | None = None,
+) -> dict[str, Any]:
+    """Run the real-time target and return the deadline report (also written when asked).
+
+    :param bus_config: keyword arguments for :func:`can.Bus` (ignored when ``bus`` is given).
+    :param bus: an already open bus (tests, the demo's in-process virtual bus).
+    :param stop_flag: set it from another thread to end the run (default: the loop's own).
+    :raises BusError: when the bus cannot be opened.
+    :raises RealTimeViolation: under ``on_violation: stop`` (the report is written first).
+    """
+    dp, scenario, duration_s = prepare(cfg, options)
+    settings = RtSettings.from_config(cfg.tree["realtime"])
+    own_bus = bus is None
+    if bus is None:
+        # no kernel filters: a frame with an unknown id must reach the receiver to be counted
+        # (the drain is bounded per tick, so foreign traffic cannot starve the loop)
+        bus = open_bus(**bus_config)
+    writer: can.Listener | None = None
+    if options.bus_log:
+        Path(options.bus_log).parent.mkdir(parents=True, exist_ok=True)
+        writer = can.Logger(options.bus_log)
+    work = TargetWork(dp, bus, writer)
+    loop = RealTimeLoop(settings, work)
+    if stop_flag is not None:
+        loop.stop_flag = stop_flag
+    work.loop = loop
+    restore = None
+    if options.handle_signals:
+        try:
+            restore = install_stop_handlers(loop.stop_flag)
+        except ValueError:  # not the main thread: the caller stops us through stop_flag
+            restore = None
+    if options.verbose:
+        until = f"{duration_s:g} s" if duration_s is not None else "Ctrl-C"
+        sys.stderr.write(
+            f"hil run: {scenario.source or options.scenario} at {settings.period_s * 1e3:g} ms "
+            f"on {getattr(bus, 'channel_info', bus)}, until {until}\n"
+        )
+    violation: HilError | None = None
+    try:
+        loop.run(duration_s=duration_s)
+    except HilError as err:  # RealTimeViolation under the stop policy: report, then re-raise
+        violation = err
+    finally:
+        if restore is not None:
+            restore()
+        if writer is not None:
+            writer.stop()
+        if own_bus:
+            bus.shutdown()
+    assert loop.result is not None
+    report = build_report(
+        loop.result,
+        config_digest=cfg.digest,
+        can=dp.can_counters(),
+        events=loop.events,
+    )
+    report["run"]["scenario"] = str(scenario.source or options.scenario)
+    report["run"]["model_time_s"] = dp.step_index * dp.dt_s
+    report["run"]["engine_stalled_at_s"] = dp.stalled_at_s
+    if options.report:
+        path = write_report(report, options.report)
+        try:
+            plot_histogram(report, Path(path).with_suffix(".png"))
+        except ImportError as err:  # the plot extra is optional
+            LOGGER.warning("no histogram plot: %s", err)
+    if options.log:
+        Path(options.log).parent.mkdir(parents=True, exist_ok=True)
+        write_log(dp.result({"mode": "real time", "dt_s": dp.dt_s}), options.log)
+    if violation is not None:
+        raise violation
+    return report
+
+
+__all__ = ["BusError", "TargetOptions", "TargetWork", "prepare", "run_target"]
