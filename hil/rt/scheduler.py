@@ -19,9 +19,8 @@ steps beyond the bound and marks the tick. Inside the start-up window violations
 from __future__ import annotations
 
 import gc
-import signal
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Final, Protocol
@@ -51,6 +50,7 @@ from hil.rt.record import (
     TickRecorder,
 )
 from hil.rt.settings import RtSettings
+from hil.rt.stop import StopFlag, install_stop_handlers
 
 __all__ = [
     "COUNTER_NAMES",
@@ -106,50 +106,6 @@ class TickWork(Protocol):
     def tick(self, k: int, n_model_steps: int, stamps: np.ndarray) -> None:
         """Run release ``k``; ``stamps`` is int64[N_FIELDS], only the ``PH_*`` slots are yours."""
         ...
-
-
-class StopFlag:
-    """A flag checked once per tick; set from a signal handler, the work or another caller."""
-
-    __slots__ = ("reason", "requested")
-
-    def __init__(self) -> None:
-        """A cleared flag."""
-        self.requested = False
-        self.reason = ""
-
-    def set(self, reason: str = "stop requested") -> None:
-        """Ask the loop to end after the current tick; the first reason given is kept."""
-        if not self.requested:
-            self.reason = reason
-        self.requested = True
-
-    def clear(self) -> None:
-        """Clear the flag (before a new run)."""
-        self.requested = False
-        self.reason = ""
-
-
-def install_stop_handlers(
-    flag: StopFlag, signals: Iterable[signal.Signals] = (signal.SIGINT, signal.SIGTERM)
-) -> Callable[[], None]:
-    """Make SIGINT/SIGTERM set ``flag`` so Ctrl-C ends a run cleanly, with its report.
-
-    Must be called from the main thread. Returns a function restoring the previous handlers.
-    """
-    previous: dict[signal.Signals, Any] = {}
-
-    def _handler(signum: int, _frame: Any) -> None:
-        flag.set(f"signal {signal.Signals(signum).name}")
-
-    for sig in signals:
-        previous[sig] = signal.signal(sig, _handler)
-
-    def restore() -> None:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-    return restore
 
 
 @dataclass
