@@ -22,9 +22,10 @@ from typing import Any, Final, cast
 
 import can
 import cantools
-from cantools.database.can import Database, Message
+from cantools.database.can import Database, Message, Signal
 
 from hil.ecu.calibration import EcuCalibration
+from hil.ecu.codec import FramePacker
 from hil.ecu.controller import ReferenceEcu
 from hil.ecu.signals import EcuInputs, EcuOutputs
 from hil.errors import DbcError
@@ -95,6 +96,13 @@ def _decode(message: Message, msg: can.Message) -> Mapping[str, Any]:
     return cast(Mapping[str, Any], message.decode(bytes(msg.data), decode_choices=False))
 
 
+def _limits(sig: Signal) -> tuple[float, float]:
+    """The DBC range ``[minimum, maximum]`` of a signal (unbounded where the DBC gives none)."""
+    lo = -math.inf if sig.minimum is None else float(sig.minimum)
+    hi = math.inf if sig.maximum is None else float(sig.maximum)
+    return lo, hi
+
+
 @dataclass
 class RealtimeStats:
     """What :meth:`EcuNode.run_realtime` did: cycles, missed releases, wake-up latency, bus errors."""
@@ -144,13 +152,18 @@ class EcuNode:
                            "(%d ms)", cal.period_s, cycle_ms)
         # the DBC's range of every command signal: the controller's clamps are its own, these
         # keep the frame encodable whatever the calibration says
-        self._cmd_limits: dict[str, tuple[float, float]] = {}
-        for sig in self._command.signals:
-            lo = -math.inf if sig.minimum is None else float(sig.minimum)
-            hi = math.inf if sig.maximum is None else float(sig.maximum)
-            self._cmd_limits[sig.name] = (lo, hi)
-        self._cmd_values: dict[str, float | int] = {name: 0.0 for name in COMMAND_SIGNALS}
-        self._cmd_values[ALIVE_SIGNAL] = 0
+        sigs = {sig.name: sig for sig in self._command.signals}
+        self._cmd_fields = tuple(EcuOutputs._fields.index(f) for f in COMMAND_SIGNALS.values())
+        self._cmd_limits = tuple(_limits(sigs[n]) for n in COMMAND_SIGNALS)
+        self._cmd_packer = FramePacker(self._command, [*COMMAND_SIGNALS, ALIVE_SIGNAL])
+        self._cmd_values: list[float] = [0.0] * (len(COMMAND_SIGNALS) + 1)
+        fields = EcuInputs._fields
+        self._engine1_packer = FramePacker(self._engine1, list(ENGINE1_SIGNALS),
+                                           [fields.index(f) for f in ENGINE1_SIGNALS.values()])
+        self._engine2_packer = FramePacker(self._engine2, list(ENGINE2_SIGNALS),
+                                           [fields.index(f) for f in ENGINE2_SIGNALS.values()])
+        self._age1 = fields.index("engine1_age_s")
+        self._age2 = fields.index("engine2_age_s")
         self._frame = can.Message(
             arbitration_id=self._command.frame_id,
             is_extended_id=self._command.is_extended_frame,
@@ -158,7 +171,8 @@ class EcuNode:
             data=bytearray(self._command.length),
         )
         self._alive = 0
-        self._latest: dict[str, float] = dict(EcuInputs()._asdict())
+        #: the latest sensor values, in EcuInputs field order
+        self._latest: list[float] = list(EcuInputs())
         self._engine1_t_s = -math.inf
         self._engine2_t_s = -math.inf
         self._now_s = 0.0
@@ -183,11 +197,17 @@ class EcuNode:
         arrival_s = self._now_s if t_s is None else t_s
         ident = msg.arbitration_id
         if ident == self._engine1.frame_id and not msg.is_extended_id:
-            if self._decode(self._engine1, msg, ENGINE1_SIGNALS):
+            if self._engine1_packer.decode_into(msg.data, self._latest):
                 self._engine1_t_s = arrival_s
+                self.counts["received"] += 1
+            else:
+                self.counts["rejected"] += 1
         elif ident == self._engine2.frame_id and not msg.is_extended_id:
-            if self._decode(self._engine2, msg, ENGINE2_SIGNALS):
+            if self._engine2_packer.decode_into(msg.data, self._latest):
                 self._engine2_t_s = arrival_s
+                self.counts["received"] += 1
+            else:
+                self.counts["rejected"] += 1
         elif (self._status is not None and ident == self._status.frame_id
               and not msg.is_extended_id):
             try:
@@ -200,46 +220,33 @@ class EcuNode:
         else:
             self.counts["ignored"] += 1
 
-    def _decode(self, message: Message, msg: can.Message, fields: dict[str, str]) -> bool:
-        try:
-            decoded = _decode(message, msg)
-        except (cantools.database.DecodeError, ValueError):
-            self.counts["rejected"] += 1
-            return False
-        latest = self._latest
-        for sig_name, field in fields.items():
-            latest[field] = float(decoded[sig_name])
-        self.counts["received"] += 1
-        return True
-
     # ---- step -----------------------------------------------------------------------------------
     def inputs(self, t_s: float) -> EcuInputs:
         """The latest sensor values as controller inputs, with the frame ages at ``t_s``."""
         latest = self._latest
-        latest["engine1_age_s"] = t_s - self._engine1_t_s
-        latest["engine2_age_s"] = t_s - self._engine2_t_s
-        return EcuInputs(**latest)
+        latest[self._age1] = t_s - self._engine1_t_s
+        latest[self._age2] = t_s - self._engine2_t_s
+        return EcuInputs._make(latest)
 
     def step(self, t_s: float) -> can.Message:
         """Run the controller on the latest inputs and return the encoded ECU_Command frame.
 
         The frame is one preallocated :class:`can.Message`, rewritten at every call (a bus's
         ``send`` copies or transmits it at once); its alive counter is 0 on the first frame and
-        then increments by one, mod 16.
+        then increments by one, mod 16. Each command is clamped to its DBC range first.
         """
         self._now_s = t_s
         out = self.ecu.step(self.inputs(t_s), t_s)
         self.last_outputs = out
         values = self._cmd_values
-        limits = self._cmd_limits
-        for sig_name, field in COMMAND_SIGNALS.items():
-            lo, hi = limits[sig_name]
-            value = getattr(out, field)
-            values[sig_name] = lo if value < lo else (hi if value > hi else value)
-        values[ALIVE_SIGNAL] = self._alive
+        for i, (field, (lo, hi)) in enumerate(zip(self._cmd_fields, self._cmd_limits,
+                                                  strict=True)):
+            value = out[field]
+            values[i] = lo if not value >= lo else (hi if value > hi else value)
+        values[-1] = self._alive
         self._alive = (self._alive + 1) & 0xF
         frame = self._frame
-        frame.data = bytearray(self._command.encode(values, strict=False))
+        frame.data = self._cmd_packer.encode(values)
         frame.timestamp = t_s
         self.counts["sent"] += 1
         return frame
