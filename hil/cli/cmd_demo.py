@@ -14,21 +14,15 @@ import sys
 import threading
 import uuid
 from pathlib import Path
-from typing import Any
-
-import can
+from typing import TYPE_CHECKING, Any
 
 from hil.cli.busargs import DEFAULT_CHANNEL, add_bus_arguments, bus_config, describe_bus
 from hil.cli.cmd_run import add_target_arguments
 from hil.cli.common import add_config_arguments, config_from_args
-from hil.config import Config
-from hil.ecu.calibration import calibration_from_config
-from hil.ecu.node import EcuNode
-from hil.ecu.node import load_dbc as load_ecu_dbc
-from hil.io.bus import vcan_available
-from hil.rt.report import render_summary
-from hil.target.offline import with_fuel_mode
-from hil.target.realtime import TargetOptions, run_target
+
+if TYPE_CHECKING:
+    from hil.config import Config
+    from hil.target.realtime import TargetOptions
 
 #: how long the GIL may be held before another thread gets it while the ECU shares the process;
 #: the default 5 ms would let the target's spin-wait starve the ECU thread for a whole ECU period
@@ -74,6 +68,10 @@ def _ecu_command(args: argparse.Namespace) -> list[str]:
 
 def run_demo(args: argparse.Namespace) -> int:
     """Run target and ECU for ``--duration`` seconds; print the summary; return the exit code."""
+    from hil.io.bus import vcan_available
+    from hil.rt.report import render_summary
+    from hil.target.realtime import TargetOptions, run_target
+
     cfg = config_from_args(args)
     options = TargetOptions.from_args(args)
     if _bus_given(args) or vcan_available(DEFAULT_CHANNEL):
@@ -107,6 +105,14 @@ def run_demo(args: argparse.Namespace) -> int:
 
 
 def _run_in_process(cfg: Config, options: TargetOptions, fuel_mode: str | None) -> dict[str, Any]:
+    import can
+
+    from hil.ecu.calibration import calibration_from_config
+    from hil.ecu.node import EcuNode
+    from hil.ecu.node import load_dbc as load_ecu_dbc
+    from hil.target.offline import with_fuel_mode
+    from hil.target.realtime import run_target
+
     tree = with_fuel_mode(cfg.tree, fuel_mode) if fuel_mode else cfg.tree
     node = EcuNode(load_ecu_dbc(), calibration_from_config(tree))
     channel = f"hil-demo-{uuid.uuid4().hex[:8]}"
