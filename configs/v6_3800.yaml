@@ -331,8 +331,10 @@ ecu:
     target_rpm: 700.0
     throttle_threshold_deg: 1.0    # active when TPS < this
     feed_forward_pct: 16.9         # 27 counts: warm no-load idle at 700 rpm (model.md c)
-    kp_pct_per_rpm: 0.035          # reasoned, then checked in lockstep with the plant (hil/ecu/controller.py)
-    ki_pct_per_rpm_s: 0.07         # PI zero at 2 rad/s
+    kp_pct_per_rpm: 0.04           # reasoned, then checked in lockstep with the plant (hil/ecu/controller.py)
+    ki_pct_per_rpm_s: 0.06         # PI zero at 1.5 rad/s
+    integral_band_rpm: 300.0       # integrate only within target +- this (no wind-down on a run-down)
+    max_close_rate_pct_s: 10.0     # dashpot: the IAC opens at once, closes at most this fast
     min_pct: 0.0
     max_pct: 100.0
     hold_pct: 32.5                 # TPS open: the paper's 52 counts

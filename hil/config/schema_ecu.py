@@ -83,6 +83,8 @@ ECU: dict[str, Any] = {
         "feed_forward_pct": _PCT,
         "kp_pct_per_rpm": Num(0.0, 10.0, unit="%/rpm"),
         "ki_pct_per_rpm_s": Num(0.0, 100.0, unit="%/(rpm s)"),
+        "integral_band_rpm": Num(0.0, 20000.0, unit="rpm"),
+        "max_close_rate_pct_s": Num(0.0, 1e6, unit="%/s", lo_open=True),
         "min_pct": _PCT,
         "max_pct": _PCT,
         "hold_pct": _PCT,

@@ -66,6 +66,8 @@ class IdleControl:
     feed_forward_pct: float
     kp_pct_per_rpm: float
     ki_pct_per_rpm_s: float
+    integral_band_rpm: float
+    max_close_rate_pct_s: float
     min_pct: float
     max_pct: float
     hold_pct: float

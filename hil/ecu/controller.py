@@ -44,9 +44,14 @@ One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, ou
    phase margin. In lockstep with the plant (io sensors, 20 N m load step at idle) that was
    underdamped: the torque also lags through the wall film (the fuel follows the metered air, the
    port fuel follows the film) and the speed dip lengthens every crank-angle delay. The defaults
-   are therefore kp = 0.035 %/rpm, ki = 0.07 %/(rpm s): idle within 694-707 rpm, the load step
-   dips to ~460 rpm and is back inside 700 +- 50 rpm 1.3 s later, needing ~8 % more IAC (the
-   estimate above). A deeper dip needs a faster torque path (an idle spark reserve), not more gain.
+   are therefore kp = 0.04 %/rpm, ki = 0.06 %/(rpm s), integrating only within 300 rpm of the
+   target. The IAC closes at most 10 %/s (a dashpot; opening is immediate): slamming it shut from
+   the 52-count hold position at 1160 rpm cuts the air faster than the wall film can follow, and
+   the engine stalls rich (speed-density, or with transient compensation). Measured in lockstep
+   (AMS, from the 1160 rpm hold-position trim): inside 700 +- 50 rpm 1.6 s after the start, idle
+   693-702 rpm, the 20 N m step dips to ~470 rpm and is back inside +- 50 rpm 1.6 s later, with
+   ~8 % more IAC (the estimate above). A smaller dip needs a faster torque path (an idle spark
+   reserve), not more gain.
 7. **Output conditioning.** Fuel per injection ``m = mdot_fi*4*pi/(w*ncyl)``, pulse width
    ``m/q_inj + dead time`` (no pulse when m = 0), limited by ``max_pulse_width_ms`` and by
    ``max_duty`` of the 720 deg cycle; SOI-to-IVC from the calibration; every command clamped.
@@ -103,6 +108,7 @@ class ReferenceEcu:
         self._ego_transient_t_s = -math.inf
         self._tps_filt_deg: float | None = None
         self._idle_int_pct = 0.0
+        self._iac_pct = self.cal.idle.hold_pct
         self._rev_cut = False
 
     def step(self, inputs: EcuInputs, t_s: float) -> EcuOutputs:
@@ -228,6 +234,12 @@ class ReferenceEcu:
             iac_pct = self._idle_step(speed_rpm, dt)
         else:
             iac_pct = idle.hold_pct
+        # the dashpot: the valve opens at once but closes at a limited rate, so a tip-out (or
+        # the PI's first step far above target) does not cut the air faster than the wall film
+        # can follow (a rich misfire and a stall otherwise); at power-on the valve is taken to
+        # be at hold_pct, its parking position
+        iac_pct = max(iac_pct, self._iac_pct - idle.max_close_rate_pct_s * dt)
+        self._iac_pct = iac_pct
 
         return EcuOutputs(
             pulse_width_ms=pulse_width_ms,
@@ -256,15 +268,19 @@ class ReferenceEcu:
         return _clamp(value, lo, hi), True
 
     def _idle_step(self, speed_rpm: float, dt: float) -> float:
-        """One step of the idle PI; returns the IAC command in %."""
+        """One step of the idle PI; returns the IAC command in % (before the closing-rate limit)."""
         idle = self.cal.idle
         error_rpm = idle.target_rpm - speed_rpm
         ff = idle.feed_forward_pct
         p_pct = idle.kp_pct_per_rpm * error_rpm
         unsat = ff + p_pct + self._idle_int_pct
-        # conditional integration: never integrate further into a saturated output
-        if not ((unsat >= idle.max_pct and error_rpm > 0.0)
-                or (unsat <= idle.min_pct and error_rpm < 0.0)):
+        floor_pct = max(idle.min_pct, self._iac_pct - idle.max_close_rate_pct_s * dt)
+        # conditional integration: never integrate further into a saturated or rate-limited
+        # output, and only near the target (a run-down from a high speed would otherwise wind
+        # the integral down and make the engine undershoot the target)
+        if abs(error_rpm) <= idle.integral_band_rpm and not (
+                (unsat >= idle.max_pct and error_rpm > 0.0)
+                or (unsat <= floor_pct and error_rpm < 0.0)):
             self._idle_int_pct = _clamp(self._idle_int_pct + idle.ki_pct_per_rpm_s * error_rpm * dt,
                                         idle.min_pct - ff, idle.max_pct - ff)
         return _clamp(ff + p_pct + self._idle_int_pct, idle.min_pct, idle.max_pct)

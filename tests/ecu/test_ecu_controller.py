@@ -132,35 +132,63 @@ def test_default_is_the_paper_baseline(cal: EcuCalibration) -> None:
 
 
 # ---- idle speed -------------------------------------------------------------------------------
-def test_idle_pi_opens_iac_when_rpm_is_low(cal: EcuCalibration) -> None:
-    ecu = ReferenceEcu(cal)
+@pytest.fixture
+def no_dashpot(tree: dict[str, Any]) -> EcuCalibration:
+    tree["ecu"]["idle"]["max_close_rate_pct_s"] = 1e6
+    return calibration_from_config(tree)
+
+
+def test_idle_pi_opens_iac_when_rpm_is_low(no_dashpot: EcuCalibration) -> None:
+    ecu = ReferenceEcu(no_dashpot)
     low = warm(speed_rpm=600.0, throttle_deg=0.0, maf_g_s=3.8)
     first = ecu.step(low, 0.0)
     assert first.idle_active
-    # ff 16.9 + kp*100 rpm (3.5 %) + ki*100 rpm*5 ms (0.035 %)
-    assert first.iac_pct == pytest.approx(16.9 + 3.5 + 0.035, abs=1e-9)
+    # ff 16.9 + kp*100 rpm (4 %) + ki*100 rpm*5 ms (0.03 %)
+    assert first.iac_pct == pytest.approx(16.9 + 4.0 + 0.03, abs=1e-9)
     last = run(ecu, low, 199, t0_s=PERIOD_S)
-    assert last.iac_pct == pytest.approx(16.9 + 3.5 + 200 * 0.035, abs=1e-9)
+    assert last.iac_pct == pytest.approx(16.9 + 4.0 + 200 * 0.03, abs=1e-9)
     at_target = ecu.step(low._replace(speed_rpm=700.0), 200 * PERIOD_S)
-    assert at_target.iac_pct == pytest.approx(16.9 + 200 * 0.035, abs=1e-9)  # the integral stays
+    assert at_target.iac_pct == pytest.approx(16.9 + 200 * 0.03, abs=1e-9)  # the integral stays
 
 
-def test_idle_pi_is_bounded_with_anti_windup(cal: EcuCalibration) -> None:
+def test_idle_integrates_only_near_target(no_dashpot: EcuCalibration) -> None:
+    ecu = ReferenceEcu(no_dashpot)
+    run(ecu, warm(speed_rpm=1100.0, throttle_deg=0.0), 200)  # 400 rpm above: outside 300 rpm
+    assert ecu.idle_integrator_pct == 0.0
+    run(ecu, warm(speed_rpm=900.0, throttle_deg=0.0), 10, t0_s=1.0)
+    assert ecu.idle_integrator_pct == pytest.approx(-10 * 0.06 * 200.0 * PERIOD_S, abs=1e-12)
+
+
+def test_idle_valve_closes_at_the_dashpot_rate(cal: EcuCalibration) -> None:
     ecu = ReferenceEcu(cal)
-    stall = warm(speed_rpm=200.0, throttle_deg=0.0, maf_g_s=1.0)
-    out = run(ecu, stall, 20000)  # 100 s far below target
+    high = warm(speed_rpm=1160.0, throttle_deg=0.0)  # the PI alone would close the valve
+    outs = [ecu.step(high, k * PERIOD_S) for k in range(100)]
+    # from the 32.5 % parking position at 10 %/s
+    assert outs[0].iac_pct == pytest.approx(32.5 - 10.0 * PERIOD_S, abs=1e-12)
+    assert outs[99].iac_pct == pytest.approx(32.5 - 100 * 10.0 * PERIOD_S, abs=1e-9)
+    assert ecu.idle_integrator_pct == 0.0  # nor does it wind down meanwhile
+    opened = ecu.step(warm(speed_rpm=300.0, throttle_deg=0.0), 100 * PERIOD_S)
+    assert opened.iac_pct == pytest.approx(16.9 + 0.04 * 400.0, abs=1e-9)  # opens at once
+
+
+def test_idle_pi_is_bounded_with_anti_windup(
+    no_dashpot: EcuCalibration, cal: EcuCalibration
+) -> None:
+    ecu = ReferenceEcu(no_dashpot)
+    stall = warm(speed_rpm=450.0, throttle_deg=0.0, maf_g_s=1.0)
+    out = run(ecu, stall, 20000)  # 100 s 250 rpm below target
     assert out.iac_pct == pytest.approx(100.0, abs=1e-12)
-    # integration stopped when ff + P + I reached 100 %: I <= 100 - 16.9 - 17.5 + one step (0.175)
-    assert 65.6 <= ecu.idle_integrator_pct <= 65.6 + 0.175 + 1e-9
+    # integration stopped when ff + P + I reached 100 %: I <= 100 - 16.9 - 10 + one step (0.075)
+    assert 73.1 <= ecu.idle_integrator_pct <= 73.1 + 0.075 + 1e-9
     # so it comes off the limit at the first step above target
     over = ecu.step(stall._replace(speed_rpm=800.0), 100.0)
-    assert over.iac_pct < 100.0 - 3.5 + 1e-9
+    assert over.iac_pct < 100.0 - 4.0 + 1e-9
     low = run(ReferenceEcu(cal), warm(speed_rpm=3000.0, throttle_deg=0.0), 2000)
     assert low.iac_pct == 0.0
 
 
-def test_idle_holds_configured_position_with_throttle_open(cal: EcuCalibration) -> None:
-    ecu = ReferenceEcu(cal)
+def test_idle_holds_configured_position_with_throttle_open(no_dashpot: EcuCalibration) -> None:
+    ecu = ReferenceEcu(no_dashpot)
     run(ecu, warm(speed_rpm=600.0, throttle_deg=0.0), 100)
     learned = ecu.idle_integrator_pct
     out = ecu.step(warm(speed_rpm=600.0, throttle_deg=1.5), 0.5)
