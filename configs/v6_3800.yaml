@@ -277,11 +277,15 @@ ecu:
       fast_fraction: 0.53          # eps estimate
       slow_tau_s: 0.22             # tau_f estimate
   injector:
+    model: linear                  # linear: PW = fuel/flow_g_s + dead_time_ms | table: inverse of fuel_per_pulse
     flow_g_s: 2.6                  # static flow q_inj (model.md b0)
     dead_time_ms: 1.0              # PW0; pulse width = fuel/q_inj + dead time
     max_pulse_width_ms: 40.0
     max_duty: 0.95                 # of the 720 deg cycle: PW <= 0.95 * 4 pi / w
     soi_to_ivc_deg: 312.0          # paper
+    fuel_per_pulse:                # the ECU's copy of the injector table (model.md b10), for model: table
+      pulse_width_ms: [0, 1.0, 1.5, 2, 5, 10, 20, 40]
+      fuel_mg: [0, 0, 1.105, 2.6, 10.4, 23.4, 49.4, 101.4]
   spark:
     mbt_spark:                     # sigma_MBT(N, MAP), deg BTDC, a copy of the plant's table (model.md b4)
       speed_rpm: [0, 500, 1000, 1500, 2000, 2500, 3000, 3500, 4000, 4500, 5000, 5500, 6000, 6500, 7000]

@@ -48,11 +48,14 @@ ECU: dict[str, Any] = {
         },
     },
     "injector": {
+        "model": Choice(("linear", "table")),
         "flow_g_s": Num(0.0, 100.0, unit="g/s", lo_open=True),
         "dead_time_ms": Num(0.0, 20.0, unit="ms"),
         "max_pulse_width_ms": Num(0.0, 65.5, unit="ms", lo_open=True),
         "max_duty": Num(0.0, 1.0, lo_open=True),
         "soi_to_ivc_deg": Num(0.0, 720.0, unit="deg"),
+        "fuel_per_pulse": Table1D("pulse_width_ms", "fuel_mg", Num(0.0, 200.0, unit="ms"),
+                                  Num(0.0, 1000.0, unit="mg")),
     },
     "spark": {
         "mbt_spark": _map2d(Num(-20.0, 70.0, unit="deg")),

@@ -94,8 +94,12 @@ class EcuCalibration:
     transient_enabled: bool
     fast_fraction: float  # eps estimate
     slow_tau_s: float  # tau_f estimate
+    injector_model: str  # "linear" or "table"
     injector_flow_g_s: float
     injector_dead_time_ms: float
+    #: pulse width (ms) vs fuel per injection (mg): the inverse of ``fuel_per_pulse`` from the
+    #: end of its dead time on (used when ``injector_model == "table"``)
+    injector_inverse: Lookup1D
     max_pulse_width_ms: float
     max_duty: float
     soi_to_ivc_deg: float
@@ -174,6 +178,30 @@ def _pair(values: Sequence[float], path: str) -> tuple[float, float]:
     if len(values) != 2 or not values[0] < values[1]:
         raise CalibrationError(f"{path}: expected [low, high] with low < high, got {list(values)}")
     return float(values[0]), float(values[1])
+
+
+def _injector_inverse(node: Mapping[str, Any]) -> Lookup1D:
+    """Pulse width vs fuel mass from the injector table, from the last zero-fuel point (the dead
+    time) on; the fuel must rise strictly after it, or the table cannot be inverted."""
+    path = "ecu.injector.fuel_per_pulse"
+    table = _table1d(node, "pulse_width_ms", "fuel_mg", path)
+    fuel = table.y
+    zero = max((i for i, m in enumerate(fuel) if m <= 0.0), default=-1)
+    if zero < 0:
+        raise CalibrationError(
+            f"{path}.fuel_mg: expected 0 at the shortest pulse (the dead time), got {fuel[0]:g}"
+        )
+    for i in range(zero + 1, len(fuel)):
+        if not fuel[i] > fuel[i - 1]:
+            raise CalibrationError(
+                f"{path}.fuel_mg: expected values rising after the dead time (to invert the "
+                f"table), got {fuel[i]:g} at index {i} after {fuel[i - 1]:g}"
+            )
+    if len(fuel) - zero < 2:
+        raise CalibrationError(
+            f"{path}.fuel_mg: expected at least one point with fuel after the dead time, got none"
+        )
+    return Lookup1D(tuple(fuel[zero:]), tuple(table.x[zero:]))
 
 
 def _floats(node: Mapping[str, Any], cls: type) -> dict[str, float]:
@@ -295,6 +323,8 @@ def _build(ecu: Mapping[str, Any]) -> EcuCalibration:
         transient_enabled=bool(fuel["transient"]["enabled"]),
         fast_fraction=float(fuel["transient"]["fast_fraction"]),
         slow_tau_s=float(fuel["transient"]["slow_tau_s"]),
+        injector_model=str(inj["model"]),
+        injector_inverse=_injector_inverse(inj["fuel_per_pulse"]),
         injector_flow_g_s=float(inj["flow_g_s"]),
         injector_dead_time_ms=float(inj["dead_time_ms"]),
         max_pulse_width_ms=float(inj["max_pulse_width_ms"]),

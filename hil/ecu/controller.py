@@ -53,8 +53,10 @@ One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, ou
    ~8 % more IAC (the estimate above). A smaller dip needs a faster torque path (an idle spark
    reserve), not more gain.
 7. **Output conditioning.** Fuel per injection ``m = mdot_fi*4*pi/(w*ncyl)``, pulse width
-   ``m/q_inj + dead time`` (no pulse when m = 0), limited by ``max_pulse_width_ms`` and by
-   ``max_duty`` of the 720 deg cycle; SOI-to-IVC from the calibration; every command clamped.
+   ``m/q_inj + dead time`` or, with ``injector.model: table``, the inverse of the ECU's own
+   injector table (ballistic region included; no pulse when m = 0), limited by
+   ``max_pulse_width_ms`` and by ``max_duty`` of the 720 deg cycle; SOI-to-IVC from the
+   calibration; every command clamped.
 """
 
 from __future__ import annotations
@@ -97,6 +99,12 @@ class ReferenceEcu:
         self.cal = cal
         self._c1 = cal.speed_density_c1
         self._egr_off = cal.egr_schedule.is_zero()
+        self._inj_table = cal.injector_model == "table"
+        inv = cal.injector_inverse
+        # beyond the table's longest pulse the injector is linear with its last slope
+        self._inj_last_mg = inv.x[-1]
+        self._inj_last_ms = inv.y[-1]
+        self._inj_last_ms_per_mg = (inv.y[-1] - inv.y[-2]) / (inv.x[-1] - inv.x[-2])
         self.reset()
 
     def reset(self) -> None:
@@ -216,7 +224,11 @@ class ReferenceEcu:
             cycle_ms = 4000.0 * math.pi / w_rad_s
             fuel_per_pulse_mg = fuel_cmd_g_s * cycle_ms / cal.cylinders  # g/s * ms = mg
             # mg / (g/s) = ms
-            pulse_width_ms = fuel_per_pulse_mg / cal.injector_flow_g_s + cal.injector_dead_time_ms
+            if self._inj_table:
+                pulse_width_ms = self._pulse_from_table(fuel_per_pulse_mg)
+            else:
+                pulse_width_ms = (fuel_per_pulse_mg / cal.injector_flow_g_s
+                                  + cal.injector_dead_time_ms)
             pulse_width_ms = min(pulse_width_ms, cal.max_pulse_width_ms, cal.max_duty * cycle_ms)
         else:
             fuel_per_pulse_mg = 0.0
@@ -258,6 +270,12 @@ class ReferenceEcu:
             fuel_cut=fuel_cut,
             faults=faults,
         )
+
+    def _pulse_from_table(self, fuel_mg: float) -> float:
+        """Pulse width (ms) for a fuel mass per injection through the inverse injector table."""
+        if fuel_mg <= self._inj_last_mg:
+            return self.cal.injector_inverse(fuel_mg)
+        return self._inj_last_ms + (fuel_mg - self._inj_last_mg) * self._inj_last_ms_per_mg
 
     @staticmethod
     def _condition(value: float, limits: tuple[float, float]) -> tuple[float, bool]:

@@ -122,3 +122,13 @@ def test_schema_rejects_unknown_fuel_mode() -> None:
 def test_override_reaches_the_calibration() -> None:
     cal = calibration_from_config(load_config(overrides=["ecu.injector.flow_g_s=2.86"]).tree)
     assert cal.injector_flow_g_s == 2.86
+
+
+def test_injector_table_must_rise_after_dead_time(tree: dict[str, Any]) -> None:
+    tree["ecu"]["injector"]["fuel_per_pulse"]["fuel_mg"] = [0, 0, 1.105, 2.6, 2.6, 23.4, 49.4, 101.4]
+    with pytest.raises(CalibrationError) as err:
+        calibration_from_config(tree)
+    assert str(err.value) == (
+        "ecu.injector.fuel_per_pulse.fuel_mg: expected values rising after the dead time (to "
+        "invert the table), got 2.6 at index 4 after 2.6"
+    )

@@ -63,6 +63,23 @@ def test_speed_density_uses_default_tman_when_mat_is_implausible(tree: dict[str,
     assert bad.air_g_s == pytest.approx(good.air_g_s, rel=1e-12)  # default 27 degC
 
 
+@pytest.mark.parametrize(("fuel_mg", "pulse_ms"), [
+    (1.105, 1.5),  # a table point in the ballistic region
+    (0.5525, 1.25),  # halfway between the dead time and it
+    (15.2 / 14.6 * 8.0, 2.0 + (15.2 / 14.6 * 8.0 - 2.6) / 7.8 * 3.0),  # the 2500 rpm point
+    (150.0, 40.0 + (150.0 - 101.4) * 20.0 / 52.0),  # beyond the table: its last slope
+])
+def test_injector_table_inverse(tree: dict[str, Any], fuel_mg: float, pulse_ms: float) -> None:
+    inj = tree["ecu"]["injector"]
+    inj.update(model="table", max_pulse_width_ms=65.0, max_duty=1.0)
+    # 1000 rpm: a 120 ms cycle, so fuel per injection = fuel flow * 20 ms
+    maf_g_s = fuel_mg / 20.0 * 14.6
+    out = ReferenceEcu(calibration_from_config(tree)).step(
+        warm(speed_rpm=1000.0, maf_g_s=maf_g_s), 0.0)
+    assert out.fuel_per_pulse_mg == pytest.approx(fuel_mg, rel=1e-12)
+    assert out.pulse_width_ms == pytest.approx(pulse_ms, abs=1e-9)
+
+
 def test_pulse_width_limited_by_duty_cycle(cal: EcuCalibration) -> None:
     # 6000 rpm, 250 g/s: 20 ms cycle; 95 % duty = 19 ms
     out = ReferenceEcu(cal).step(warm(speed_rpm=6000.0, maf_g_s=250.0, map_kpa=100.0), 0.0)
