@@ -295,6 +295,9 @@ class EcuNode:
                 stats.frames_sent += 1
             except can.CanError as err:
                 stats.tx_errors += 1
+                # the frame never left: reuse its alive counter, or the HIL would see a gap
+                self._alive = (self._alive - 1) & 0xF
+                self.counts["sent"] -= 1
                 LOGGER.debug("ECU_Command send failed: %s", err)
             stats.cycles += 1
             k += 1

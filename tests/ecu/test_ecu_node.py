@@ -144,6 +144,9 @@ def test_run_realtime_counts_bus_errors(db: Any, cal: EcuCalibration) -> None:
     assert stats.cycles >= 1
     assert stats.tx_errors == stats.cycles and stats.frames_sent == 0
     assert stats.rx_errors >= stats.cycles
+    # nothing left: the next frame still carries counter 0
+    command = db.get_message_by_name("ECU_Command")
+    assert command.decode(node.step(1.0).data)["AliveCounter"] == 0
 
 
 def test_ecu_process_on_virtual_bus(db: Any) -> None:
