@@ -321,7 +321,7 @@ ecu:
   ego:                             # closed-loop trim: PI on the switching EGO around a fuel multiplier
     enabled: false                 # paper baseline: open loop
     switch_voltage_v: 0.5          # below = lean -> add fuel; 0.5 V is lambda = 1 on the sensor curve (model.md F)
-    proportional: 0.01             # jump of the multiplier at each rich/lean switch
+    proportional: 0.02             # jump of the multiplier at each rich/lean switch (a clear limit cycle)
     integral_per_s: 0.04           # ramp while lean/rich (4 %/s): a 10 % injector error is trimmed in ~2.5 s
     integral_limit: 0.25           # |multiplier - 1| <= 0.25
     min_coolant_degc: 70.0         # enable conditions: warm engine,

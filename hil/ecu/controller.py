@@ -21,9 +21,11 @@ One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, ou
    to f1 with the time constant eps*tau_f.
 3. **EGO trim.** A PI on the switching sensor's rich/lean state: while lean the multiplier ramps up
    at ``integral_per_s`` and jumps by ``proportional`` (the P term of a sign error); while rich
-   the reverse. With the defaults (0.5 V switch point, 1 % jump, 4 %/s) and injectors flowing
-   10 % more than the ECU believes, the lockstep idle settles at a multiplier of 0.910 (1/1.1 =
-   0.909) and a mean port A/F of 14.61, limit-cycling between ~14.0 and ~15.1. Enabled only
+   the reverse. With the defaults (0.5 V switch point, 2 % jump, 4 %/s) and injectors flowing
+   10 % more than the ECU believes, lockstep runs settle at a multiplier of ~0.91 (1/1.1 =
+   0.909): at idle a mean port A/F of 14.63 (limit cycle ~13.9-15.2), at 2500 rpm part load
+   14.62 (14.25-14.97) with the EGO swinging 0.26-0.76 V. (A 1 % jump gave a limit cycle too
+   small to swing the sensor below 0.3 V at part load.) Enabled only
    when warm, running, settled after start and with no throttle transient (the rate of a 50 ms
    low-pass filtered TPS, so ADC noise is not a transient); otherwise the integrator is frozen
    (its learned value kept) and the P term dropped.

@@ -227,8 +227,8 @@ def test_ego_trim_adds_fuel_when_lean_after_enable_delay(ego_cal: EcuCalibration
     assert not before.ego_active and before.ego_multiplier == 1.0
     out = run(ecu, lean, 101, t0_s=1.0)  # 101 active steps
     assert out.ego_active
-    # integral 0.04/s * 5 ms per step, plus the 0.01 proportional jump
-    assert out.ego_multiplier == pytest.approx(1.0 + 101 * 0.04 * PERIOD_S + 0.01, abs=1e-12)
+    # integral 0.04/s * 5 ms per step, plus the 0.02 proportional jump
+    assert out.ego_multiplier == pytest.approx(1.0 + 101 * 0.04 * PERIOD_S + 0.02, abs=1e-12)
     assert out.fuel_desired_g_s == pytest.approx(15.2 / 14.6 * out.ego_multiplier, rel=1e-12)
 
 
@@ -239,7 +239,7 @@ def test_ego_trim_removes_fuel_when_rich_and_is_clamped(ego_cal: EcuCalibration)
     assert ecu.ego_integrator == pytest.approx(-0.25, abs=1e-12)
     assert out.ego_multiplier == pytest.approx(0.75, abs=1e-12)
     lean = ecu.step(warm(ego_v=0.1), 2000 * PERIOD_S)
-    assert lean.ego_multiplier == pytest.approx(0.75 + 0.0002 + 0.01, abs=1e-12)
+    assert lean.ego_multiplier == pytest.approx(0.75 + 0.0002 + 0.02, abs=1e-12)
 
 
 def test_ego_trim_frozen_on_cold_engine_and_throttle_transient(ego_cal: EcuCalibration) -> None:
