@@ -288,7 +288,7 @@ class EcuNode:
                 msg = self._recv(bus, 0.0, stats)
                 if msg is None:
                     break
-                self.on_frame(msg, (wake - t0) / NANOSECONDS_IN_SECOND)
+                self.on_frame(msg, (release - t0) / NANOSECONDS_IN_SECOND)  # age >= 0
             frame = self.step((release - t0) / NANOSECONDS_IN_SECOND)
             try:
                 bus.send(frame)
