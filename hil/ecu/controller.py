@@ -52,8 +52,8 @@ One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, ou
    the engine stalls rich (speed-density, or with transient compensation). Measured in lockstep
    (AMS, from the 1160 rpm hold-position trim): inside 700 +- 50 rpm 1.6 s after the start, idle
    693-702 rpm, the 20 N m step dips to ~470 rpm and is back inside +- 50 rpm 1.6 s later, with
-   ~8 % more IAC (the estimate above). A smaller dip needs a faster torque path (an idle spark
-   reserve), not more gain.
+   ~8 % more IAC (the estimate above). A smaller dip needs a load feed-forward (an A/C request
+   signal), not more gain; a spark reserve buys little here, SI(-10 deg) is still 0.975.
 7. **Output conditioning.** Fuel per injection ``m = mdot_fi*4*pi/(w*ncyl)``, pulse width
    ``m/q_inj + dead time`` or, with ``injector.model: table``, the inverse of the ECU's own
    injector table (ballistic region included; no pulse when m = 0), limited by
