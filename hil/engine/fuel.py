@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from hil.engine.params import EngineParams
-from hil.engine.tables import interp1
+from hil.engine.tables import lookup1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def gamma_fast_before_ivc(pw_s: float, speed_rad_s: float, soi_to_ivc_deg: float) -> float:
     """Fraction of the fast fuel injected before IVC (Eq. 6) from the pulse width in crank degrees."""
     phi_pw_deg = pw_s * speed_rad_s * 180.0 / math.pi
@@ -26,7 +27,7 @@ def gamma_fast_before_ivc(pw_s: float, speed_rad_s: float, soi_to_ivc_deg: float
     return soi_to_ivc_deg / phi_pw_deg
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def injected_fuel(
     p: EngineParams,
     speed_rad_s: float,
@@ -40,18 +41,33 @@ def injected_fuel(
     ``ideal_af > 0``: ``mdot_fi = mdot_ao / ideal_af`` and ``pw = INJ^-1(m_inj)``; otherwise the
     given fuel per pulse and pulse width.
     """
+    return injection_tab(p, p.tables, speed_rad_s, mdot_ao_kg_s, ideal_af, fuel_per_pulse_kg,
+                         pw_s)
+
+
+@njit(cache=True, inline="always")
+def injection_tab(
+    p: EngineParams,
+    tab: np.ndarray,
+    speed_rad_s: float,
+    mdot_ao_kg_s: float,
+    ideal_af: float,
+    fuel_per_pulse_kg: float,
+    pw_s: float,
+) -> tuple[float, float]:
+    """Core of :func:`injected_fuel` with the packed tables passed explicitly."""
     if ideal_af > 0.0:
         mdot_fi = mdot_ao_kg_s / ideal_af
         if speed_rad_s > 0.0:
             m_inj = mdot_fi * 4.0 * math.pi / (speed_rad_s * p.ncyl)
         else:
             m_inj = 0.0
-        return mdot_fi, interp1(p.inj_inv_kg, p.inj_inv_pw_s, m_inj)
+        return mdot_fi, lookup1(tab, p.inj_inv_at, p.inj_inv_n, m_inj)
     mdot_fi = max(fuel_per_pulse_kg, 0.0) * p.ncyl * max(speed_rad_s, 0.0) / (4.0 * math.pi)
     return mdot_fi, pw_s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fuel_delays_s(
     p: EngineParams, speed_rad_s: float, soi_to_ivc_deg: float
 ) -> tuple[float, float]:
@@ -62,4 +78,4 @@ def fuel_delays_s(
     return dt1, dt2
 
 
-__all__ = ["fuel_delays_s", "gamma_fast_before_ivc", "injected_fuel"]
+__all__ = ["fuel_delays_s", "gamma_fast_before_ivc", "injected_fuel", "injection_tab"]

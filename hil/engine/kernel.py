@@ -21,10 +21,10 @@ from numba import njit
 
 from hil.engine import layout as lay
 from hil.engine.delay import ring_begin, ring_capacity, ring_read, ring_reset
-from hil.engine.flows import exhaust_state, iac_flow, orifice_flow, port_flow, throttle_flow
-from hil.engine.fuel import fuel_delays_s, gamma_fast_before_ivc, injected_fuel
+from hil.engine.flows import air_in_tab, exhaust_tab, orifice_tab, port_flow_tab
+from hil.engine.fuel import gamma_fast_before_ivc, injection_tab
 from hil.engine.params import EngineParams
-from hil.engine.torque import friction_torque, indicated_torque, mbt_spark
+from hil.engine.torque import friction_tab, indicated_tab, mbt_tab
 
 # ---- continuous states x ---------------------------------------------------------------------
 X_SPEED_RAD_S = 0
@@ -91,13 +91,25 @@ def new_state(p: EngineParams, dt_s: float) -> EngineState:
     return st
 
 
-@njit(cache=True)
-def _evaluate(
-    st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray
-) -> tuple[float, float, float, float]:
-    """Push the current sample, compute every algebraic output into ``y`` and return the
-    derivatives (dw/dt, dPman/dt, dx_egr/dt, dmdot_fs1/dt). Does not advance the state."""
-    x = st.x
+@njit(cache=True, inline="always")
+def _step_core(
+    x: np.ndarray,
+    tm: np.ndarray,
+    vals: np.ndarray,
+    rg: np.ndarray,
+    flags: np.ndarray,
+    p: EngineParams,
+    tab: np.ndarray,
+    u: np.ndarray,
+    dt_s: float,
+    y: np.ndarray,
+    commit: bool,
+) -> int:
+    """The step (``commit``) or the evaluation, with the arrays passed explicitly.
+
+    ``step`` and ``evaluate`` take the arrays out of the state and parameter tuples once, in
+    one straight block: every array taken out of a tuple costs an atomic reference-count pair.
+    """
     w = x[X_SPEED_RAD_S]
     pman = x[X_MAP_KPA]
     x_egr = x[X_EGR_FRACTION]
@@ -107,28 +119,31 @@ def _evaluate(
     tamb = u[lay.U_TAMB_K]
 
     # air in (A) and out (B)
-    m_thr = throttle_flow(p, u[lay.U_THROTTLE_DEG], pamb, tamb, pman)
-    m_iac = iac_flow(p, u[lay.U_IAC_FLOW_STD_KG_S], pamb, tamb, pman)
-    m_leak = orifice_flow(p, p.leak_area_m2 + u[lay.U_LEAK_AREA_M2], pamb, tamb, pman)
+    m_thr, m_iac, m_leak = air_in_tab(
+        p, tab, u[lay.U_THROTTLE_DEG], u[lay.U_IAC_FLOW_STD_KG_S],
+        p.leak_area_m2 + u[lay.U_LEAK_AREA_M2], pamb, tamb, pman,
+    )
     m_ai = m_thr + m_iac + m_leak
-    m_port, eta_v = port_flow(p, w, pman)
+    m_port, eta_v = port_flow_tab(p, tab, w, pman)
     m_ao = (1.0 - x_egr) * m_port
     m_egro = x_egr * m_port
 
     # injection (C): this step's sample, then the delayed fuel paths
     soi = u[lay.U_SOI_IVC_DEG]
-    m_fi, pw_s = injected_fuel(
-        p, w, m_ao, u[lay.U_IDEAL_AF], u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
+    m_fi, pw_s = injection_tab(
+        p, tab, w, m_ao, u[lay.U_IDEAL_AF], u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
     )
     gamma = gamma_fast_before_ivc(pw_s, w, soi)
-    row = ring_begin(st.times, st.ring, t)
-    st.values[row, H_FI_BEFORE_IVC] = m_fi * gamma
-    st.values[row, H_FI_AFTER_IVC] = m_fi * (1.0 - gamma)
-    st.values[row, H_FI] = m_fi
-    st.values[row, H_AO] = m_ao
-    st.values[row, H_MAP] = pman
-    dt1, dt2 = fuel_delays_s(p, w, soi)
-    tm, vals, rg = st.times, st.values, st.ring
+    row = ring_begin(tm, rg, t)
+    vals[row, H_FI_BEFORE_IVC] = m_fi * gamma
+    vals[row, H_FI_AFTER_IVC] = m_fi * (1.0 - gamma)
+    vals[row, H_FI] = m_fi
+    vals[row, H_AO] = m_ao
+    vals[row, H_MAP] = pman
+    w_d = max(w, 1e-9)
+    s_per_deg = math.pi / (180.0 * w_d)  # crank angle -> time at the current speed
+    dt1 = (p.cmd_to_soi_deg + soi) * s_per_deg
+    dt2 = 4.0 * math.pi / w_d
     m_ff3 = p.eps_fast * ring_read(tm, vals, rg, H_FI_BEFORE_IVC, dt1, dt_s)
     m_ff2 = p.eps_fast * ring_read(tm, vals, rg, H_FI_AFTER_IVC, dt1 + dt2, dt_s)
     m_film_in = (1.0 - p.eps_fast) * ring_read(tm, vals, rg, H_FI, dt1, dt_s)
@@ -136,26 +151,25 @@ def _evaluate(
     af_port = m_ao / m_fo if m_fo > 1e-12 else AF_NO_FUEL
     if af_port > AF_NO_FUEL:
         af_port = AF_NO_FUEL
-    st.values[row, H_AF] = af_port
+    vals[row, H_AF] = af_port
 
     # torque (D): air charge, A/F and MAP one induction-to-power delay back
-    w_d = max(w, 1e-9)
-    dt_it = p.induction_to_power_deg * math.pi / (180.0 * w_d)
+    dt_it = p.induction_to_power_deg * s_per_deg
     m_ao_d = ring_read(tm, vals, rg, H_AO, dt_it, dt_s)
     af_d = ring_read(tm, vals, rg, H_AF, dt_it, dt_s)
     pman_d = ring_read(tm, vals, rg, H_MAP, dt_it, dt_s)
     if u[lay.U_SPARK_MBT] > 0.0:
-        spark = mbt_spark(p, w, pman, x_egr)
+        spark = mbt_tab(p, tab, w, pman, x_egr)
     else:
         spark = u[lay.U_SPARK_DEG]
-    t_ind, afi, sigma_mbt = indicated_torque(p, w, pman_d, m_ao_d, af_d, spark, x_egr)
-    t_fp = friction_torque(p, w, pman)
+    t_ind, afi, sigma_mbt = indicated_tab(p, tab, w, pman_d, m_ao_d, af_d, spark, x_egr)
+    t_fp = friction_tab(p, tab, w, pman)
     t_load = u[lay.U_LOAD_TORQUE_NM]
 
     # exhaust and EGR (E)
-    pexh, texh = exhaust_state(p, w, pman, m_port + m_fo, pamb)
-    m_egri = orifice_flow(p, u[lay.U_EGR_CDA_M2], pexh, texh, pman)
-    dt_ego = p.ego_event_delay_deg * math.pi / (180.0 * w_d) + p.ego_transport_delay_s
+    pexh, texh = exhaust_tab(p, tab, w, pman, m_port + m_fo, pamb)
+    m_egri = orifice_tab(p, tab, u[lay.U_EGR_CDA_M2], pexh, texh, pman)
+    dt_ego = p.ego_event_delay_deg * s_per_deg + p.ego_transport_delay_s
     af_exh = ring_read(tm, vals, rg, H_AF, dt_ego, dt_s)
 
     # derivatives (B, C, rotational dynamics)
@@ -197,40 +211,16 @@ def _evaluate(
     y[lay.Y_PAMB_KPA] = pamb
     y[lay.Y_TAMB_K] = tamb
     y[lay.Y_MISFIRE] = 1.0 if (afi <= 0.0 and w > 0.0) else 0.0
-    y[lay.Y_STALLED] = float(st.flags[F_STALLED])
+    y[lay.Y_STALLED] = float(flags[F_STALLED])
     y[lay.Y_CRANK_DEG] = x[X_CRANK_DEG]
-    return d_w, d_pman, d_xegr, d_fs1
-
-
-@njit(cache=True)
-def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
-    """Fill ``y`` at the current state without advancing it (``y[Y_TIME_S]`` = current time).
-
-    It writes the current sample into the delay lines (the same one the next ``step`` writes).
-    """
-    _evaluate(st, p, u, dt_s, y)
-    return lay.STATUS_STALLED if st.flags[F_STALLED] != 0 else lay.STATUS_OK
-
-
-@njit(cache=True)
-def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
-    """Advance the plant one explicit-Euler step of ``dt_s`` seconds and fill every ``y[Y_*]``.
-
-    :param u: float64[::1] (N_U,) inputs, indexed by ``layout.U_*``.
-    :param y: float64[::1] (N_Y,) outputs, indexed by ``layout.Y_*``; states after the step.
-    :return: ``STATUS_OK``; ``STATUS_STALLED`` while the speed is held at zero;
-        ``STATUS_NONFINITE`` / ``STATUS_PRESSURE_RANGE`` if the new state would be non-finite or
-        MAP would leave [min_map_kpa, max_map_kpa] (the step is then not committed).
-    """
-    x = st.x
-    d_w, d_pman, d_xegr, d_fs1 = _evaluate(st, p, u, dt_s, y)
+    if not commit:
+        return lay.STATUS_STALLED if flags[F_STALLED] != 0 else lay.STATUS_OK
     w_new = x[X_SPEED_RAD_S] + dt_s * d_w
     p_new = x[X_MAP_KPA] + dt_s * d_pman
     xe_new = x[X_EGR_FRACTION] + dt_s * d_xegr
     fs_new = x[X_FUEL_SLOW_KG_S] + dt_s * d_fs1
     if not (
-        math.isfinite(w_new) and math.isfinite(p_new) and math.isfinite(xe_new)
-        and math.isfinite(fs_new)
+        math.isfinite(w_new) and math.isfinite(p_new) and math.isfinite(xe_new) and math.isfinite(fs_new)
     ):
         return lay.STATUS_NONFINITE
     if p_new < p.min_map_kpa or p_new > p.max_map_kpa:
@@ -239,10 +229,10 @@ def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.nda
     if w_new <= 0.0:
         # a stalled engine stops; it does not run backwards (a restart sets the speed from outside)
         w_new = 0.0
-        st.flags[F_STALLED] = 1
+        flags[F_STALLED] = 1
         status = lay.STATUS_STALLED
     else:
-        st.flags[F_STALLED] = 0
+        flags[F_STALLED] = 0
     x[X_CRANK_DEG] += dt_s * x[X_SPEED_RAD_S] * 180.0 / math.pi
     x[X_SPEED_RAD_S] = w_new
     x[X_MAP_KPA] = p_new
@@ -255,9 +245,35 @@ def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.nda
     y[lay.Y_MAP_KPA] = p_new
     y[lay.Y_X_EGR] = x[X_EGR_FRACTION]
     y[lay.Y_M_FILM_KG] = p.tau_film_s * x[X_FUEL_SLOW_KG_S]
-    y[lay.Y_STALLED] = float(st.flags[F_STALLED])
+    y[lay.Y_STALLED] = float(flags[F_STALLED])
     y[lay.Y_CRANK_DEG] = x[X_CRANK_DEG]
     return status
+
+
+@njit(cache=True)
+def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
+    """Fill ``y`` at the current state without advancing it (``y[Y_TIME_S]`` = current time).
+
+    It writes the current sample into the delay lines (the same one the next ``step`` writes).
+    """
+    return _step_core(
+        st.x, st.times, st.values, st.ring, st.flags, p, p.tables, u, dt_s, y, False
+    )
+
+
+@njit(cache=True)
+def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
+    """Advance the plant one explicit-Euler step of ``dt_s`` seconds and fill every ``y[Y_*]``.
+
+    :param u: float64[::1] (N_U,) inputs, indexed by ``layout.U_*``.
+    :param y: float64[::1] (N_Y,) outputs, indexed by ``layout.Y_*``; states after the step.
+    :return: ``STATUS_OK``; ``STATUS_STALLED`` while the speed is held at zero;
+        ``STATUS_NONFINITE`` / ``STATUS_PRESSURE_RANGE`` if the new state would be non-finite or
+        MAP would leave [min_map_kpa, max_map_kpa] (the step is then not committed).
+    """
+    return _step_core(
+        st.x, st.times, st.values, st.ring, st.flags, p, p.tables, u, dt_s, y, True
+    )
 
 
 @njit(cache=True)

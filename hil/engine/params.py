@@ -47,37 +47,87 @@ class EngineParams(NamedTuple):
     texh_ref_k: float
     ego_event_delay_deg: float
     ego_transport_delay_s: float
-    # 1-D tables (breakpoints, values)
-    tc_deg: np.ndarray
-    tc: np.ndarray
-    pri_pr: np.ndarray
-    pri: np.ndarray
-    si_deg: np.ndarray
-    si: np.ndarray
-    afi_af: np.ndarray
-    afi: np.ndarray
-    egr_mbt_x: np.ndarray
-    egr_mbt_deg: np.ndarray
-    inj_pw_s: np.ndarray  # injector: fuel per pulse vs pulse width
-    inj_kg: np.ndarray
-    inj_inv_kg: np.ndarray  # its inverse over the strictly increasing part (above the dead time)
-    inj_inv_pw_s: np.ndarray
-    # 2-D maps over (speed rpm, MAP kPa)
-    ve_n_rpm: np.ndarray
-    ve_p_kpa: np.ndarray
-    ve: np.ndarray
-    etaf_n_rpm: np.ndarray
-    etaf_p_kpa: np.ndarray
-    etaf: np.ndarray
-    mbt_n_rpm: np.ndarray
-    mbt_p_kpa: np.ndarray
-    mbt_deg: np.ndarray
-    tfp_n_rpm: np.ndarray
-    tfp_p_kpa: np.ndarray
-    tfp_nm: np.ndarray
-    texh_n_rpm: np.ndarray
-    texh_p_kpa: np.ndarray
-    texh_k: np.ndarray
+    # every table lives in the one array ``tables`` (see lookup1/lookup2 in tables.py):
+    # a 1-D table <name> has its n breakpoints at <name>_at and its values right after;
+    # a 2-D map has nx speed breakpoints (rpm), ny MAP breakpoints (kPa), then nx*ny values.
+    tables: np.ndarray
+    tc_at: int  # TC(alpha deg)
+    tc_n: int
+    pri_at: int  # PRI(pressure ratio)
+    pri_n: int
+    si_at: int  # SI(spark - MBT, deg)
+    si_n: int
+    afi_at: int  # AFI(A/F)
+    afi_n: int
+    egr_mbt_at: int  # EGR correction to MBT (deg) vs x_egr
+    egr_mbt_n: int
+    inj_at: int  # injector: fuel per pulse (kg) vs pulse width (s)
+    inj_n: int
+    inj_inv_at: int  # its inverse over the strictly increasing part (above the dead time)
+    inj_inv_n: int
+    ve_at: int  # eta_v(N, Pman)
+    ve_nx: int
+    ve_ny: int
+    etaf_at: int  # eta_f(N, Pman)
+    etaf_nx: int
+    etaf_ny: int
+    mbt_at: int  # sigma_MBT(N, Pman), deg
+    mbt_nx: int
+    mbt_ny: int
+    tfp_at: int  # T_fp(N, Pman), N m
+    tfp_nx: int
+    tfp_ny: int
+    texh_at: int  # Texh(N, Pman), K
+    texh_nx: int
+    texh_ny: int
+
+
+TABLES_1D = ("tc", "pri", "si", "afi", "egr_mbt", "inj", "inj_inv")
+TABLES_2D = ("ve", "etaf", "mbt", "tfp", "texh")
+
+
+def table1d(p: EngineParams, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Views (breakpoints, values) of the packed 1-D table ``name`` (one of TABLES_1D)."""
+    at = int(getattr(p, f"{name}_at"))
+    n = int(getattr(p, f"{name}_n"))
+    return p.tables[at : at + n], p.tables[at + n : at + 2 * n]
+
+
+def table2d(p: EngineParams, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Views (speed rpm, MAP kPa, values (nx, ny)) of the packed 2-D map ``name``."""
+    at = int(getattr(p, f"{name}_at"))
+    nx = int(getattr(p, f"{name}_nx"))
+    ny = int(getattr(p, f"{name}_ny"))
+    z = p.tables[at + nx + ny : at + nx + ny + nx * ny].reshape(nx, ny)
+    return p.tables[at : at + nx], p.tables[at + nx : at + nx + ny], z
+
+
+class _Packer:
+    """Collects tables into one contiguous float64 array and records their offsets."""
+
+    def __init__(self) -> None:
+        self.parts: list[np.ndarray] = []
+        self.size = 0
+        self.fields: dict[str, int] = {}
+
+    def add1(self, name: str, x: np.ndarray, y: np.ndarray) -> None:
+        self.fields[f"{name}_at"] = self.size
+        self.fields[f"{name}_n"] = int(x.size)
+        self._push(x, y)
+
+    def add2(self, name: str, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> None:
+        self.fields[f"{name}_at"] = self.size
+        self.fields[f"{name}_nx"] = int(x.size)
+        self.fields[f"{name}_ny"] = int(y.size)
+        self._push(x, y, z.ravel())
+
+    def _push(self, *arrays: np.ndarray) -> None:
+        for a in arrays:
+            self.parts.append(np.asarray(a, dtype=np.float64).ravel())
+            self.size += a.size
+
+    def array(self) -> np.ndarray:
+        return np.ascontiguousarray(np.concatenate(self.parts))
 
 
 def choked_flux(kappa: float) -> float:
@@ -181,11 +231,21 @@ def params_from_config(tree: Mapping[str, Any]) -> EngineParams:
     inj_kg = np.ascontiguousarray(inj_mg * 1e-6)
     inv_kg, inv_pw = _injector_inverse(inj_pw_s, inj_kg)
 
+    pk = _Packer()
+    pk.add1("tc", tc_deg, tc)
+    pk.add1("pri", pri_pr, pri)
+    pk.add1("si", si_deg, si)
+    pk.add1("afi", afi_af, afi)
+    pk.add1("egr_mbt", egr_x, egr_deg)
+    pk.add1("inj", inj_pw_s, inj_kg)
+    pk.add1("inj_inv", inv_kg, inv_pw)
     ve = _table2(eng["volumetric_efficiency"], "engine.volumetric_efficiency")
     etaf = _table2(tq["fuel_conversion_efficiency"], "engine.torque.fuel_conversion_efficiency")
     mbt = _table2(tq["mbt_spark"], "engine.torque.mbt_spark")
     tfp = _table2(tq["friction_pumping"], "engine.torque.friction_pumping")
     texh = _table2(exh["temperature"], "engine.exhaust.temperature")
+    for name, tab in (("ve", ve), ("etaf", etaf), ("mbt", mbt), ("tfp", tfp), ("texh", texh)):
+        pk.add2(name, *tab)
 
     return EngineParams(
         r_j_kg_k=r,
@@ -214,36 +274,17 @@ def params_from_config(tree: Mapping[str, Any]) -> EngineParams:
         texh_ref_k=float(exh["back_pressure_ref_temp_k"]),
         ego_event_delay_deg=float(exh["ego_event_delay_deg"]),
         ego_transport_delay_s=float(exh["ego_transport_delay_s"]),
-        tc_deg=tc_deg,
-        tc=tc,
-        pri_pr=pri_pr,
-        pri=pri,
-        si_deg=si_deg,
-        si=si,
-        afi_af=afi_af,
-        afi=afi,
-        egr_mbt_x=egr_x,
-        egr_mbt_deg=egr_deg,
-        inj_pw_s=inj_pw_s,
-        inj_kg=inj_kg,
-        inj_inv_kg=inv_kg,
-        inj_inv_pw_s=inv_pw,
-        ve_n_rpm=ve[0],
-        ve_p_kpa=ve[1],
-        ve=ve[2],
-        etaf_n_rpm=etaf[0],
-        etaf_p_kpa=etaf[1],
-        etaf=etaf[2],
-        mbt_n_rpm=mbt[0],
-        mbt_p_kpa=mbt[1],
-        mbt_deg=mbt[2],
-        tfp_n_rpm=tfp[0],
-        tfp_p_kpa=tfp[1],
-        tfp_nm=tfp[2],
-        texh_n_rpm=texh[0],
-        texh_p_kpa=texh[1],
-        texh_k=texh[2],
+        tables=pk.array(),
+        **pk.fields,
     )
 
 
-__all__ = ["EngineParams", "choked_flux", "params_from_config"]
+__all__ = [
+    "TABLES_1D",
+    "TABLES_2D",
+    "EngineParams",
+    "choked_flux",
+    "params_from_config",
+    "table1d",
+    "table2d",
+]

@@ -35,7 +35,7 @@ def _segment(xp: np.ndarray, x: float) -> tuple[int, float]:
     return lo, (x - xp[lo]) / (xp[lo + 1] - xp[lo])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def interp1(xp: np.ndarray, fp: np.ndarray, x: float) -> float:
     """Linear interpolation of ``fp(xp)`` at ``x``, holding the edge values outside ``xp``.
 
@@ -50,7 +50,7 @@ def interp1(xp: np.ndarray, fp: np.ndarray, x: float) -> float:
     return fp[i] + w * (fp[i + 1] - fp[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def interp2(xp: np.ndarray, yp: np.ndarray, zp: np.ndarray, x: float, y: float) -> float:
     """Bilinear interpolation of ``zp[i, j] = z(xp[i], yp[j])`` at ``(x, y)``, clamped at the edges.
 
@@ -69,4 +69,53 @@ def interp2(xp: np.ndarray, yp: np.ndarray, zp: np.ndarray, x: float, y: float) 
     return z0 + wx * (z1 - z0)
 
 
-__all__ = ["interp1", "interp2"]
+@njit(cache=True, inline="always")
+def _segment_at(tab: np.ndarray, at: int, n: int, x: float) -> tuple[int, float]:
+    """:func:`_segment` for breakpoints stored at ``tab[at:at + n]`` (no view: no refcount)."""
+    if n < 2 or x <= tab[at]:
+        return 0, 0.0
+    if x >= tab[at + n - 1]:
+        return n - 2, 1.0
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if tab[at + mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo, (x - tab[at + lo]) / (tab[at + lo + 1] - tab[at + lo])
+
+
+@njit(cache=True, inline="always")
+def lookup1(tab: np.ndarray, at: int, n: int, x: float) -> float:
+    """:func:`interp1` of a table packed in ``tab``: breakpoints at ``at``, values at ``at + n``.
+
+    The plant keeps all its tables in one array (see :class:`hil.engine.params.EngineParams`):
+    every array taken out of a tuple inside njit code costs a reference count, so one array
+    with offsets is much cheaper than thirty arrays.
+    """
+    if n == 1:
+        return tab[at + 1]
+    i, w = _segment_at(tab, at, n, x)
+    f0 = tab[at + n + i]
+    return f0 + w * (tab[at + n + i + 1] - f0)
+
+
+@njit(cache=True, inline="always")
+def lookup2(tab: np.ndarray, at: int, nx: int, ny: int, x: float, y: float) -> float:
+    """:func:`interp2` of a table packed in ``tab``: x at ``at``, y at ``at + nx``, then the
+    (nx, ny) values row by row."""
+    i, wx = _segment_at(tab, at, nx, x)
+    j, wy = _segment_at(tab, at + nx, ny, y)
+    z = at + nx + ny + i * ny + j
+    z00 = tab[z]
+    z01 = tab[z + 1]
+    z10 = tab[z + ny]
+    z11 = tab[z + ny + 1]
+    z0 = z00 + wy * (z01 - z00)
+    z1 = z10 + wy * (z11 - z10)
+    return z0 + wx * (z1 - z0)
+
+
+__all__ = ["interp1", "interp2", "lookup1", "lookup2"]

@@ -3,32 +3,76 @@
 ``T_ind = eta_f(N, Pman_d) * QLHV * mdot_ao_d / (AFs * w) * AFI(AF_d) * SI(sigma - sigma_MBT_eff)``
 where the ``_d`` values are taken one induction-to-power delay earlier (the kernel reads them from
 its delay lines) and ``sigma_MBT_eff = sigma_MBT(N, Pman_d) + dSigma_EGR(x_egr)``. Friction and
-pumping come from the T_fp(N, Pman) map.
+pumping come from the T_fp(N, Pman) map. ``*_tab`` cores take the packed tables explicitly (see
+:mod:`hil.engine.flows` for why).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from hil.engine.params import EngineParams
-from hil.engine.tables import interp1, interp2
+from hil.engine.tables import lookup1, lookup2
 
 #: below this speed the torque formula's 1/w is held (the charge per cycle, not the flow, matters)
 MIN_TORQUE_SPEED_RAD_S = 5.0
 
 
-@njit(cache=True)
-def mbt_spark(p: EngineParams, speed_rad_s: float, pman_kpa: float, x_egr: float) -> float:
+@njit(cache=True, inline="always")
+def mbt_tab(
+    p: EngineParams, tab: np.ndarray, speed_rad_s: float, pman_kpa: float, x_egr: float
+) -> float:
     """MBT spark advance with the EGR correction, deg BTDC."""
     n_rpm = speed_rad_s * 30.0 / math.pi
-    return interp2(p.mbt_n_rpm, p.mbt_p_kpa, p.mbt_deg, n_rpm, pman_kpa) + interp1(
-        p.egr_mbt_x, p.egr_mbt_deg, x_egr
+    return lookup2(tab, p.mbt_at, p.mbt_nx, p.mbt_ny, n_rpm, pman_kpa) + lookup1(
+        tab, p.egr_mbt_at, p.egr_mbt_n, x_egr
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def indicated_tab(
+    p: EngineParams,
+    tab: np.ndarray,
+    speed_rad_s: float,
+    pman_d_kpa: float,
+    mdot_ao_d_kg_s: float,
+    af_d: float,
+    spark_deg: float,
+    x_egr: float,
+) -> tuple[float, float, float]:
+    """Gross indicated torque, N m, the A/F influence AFI (0 = misfire) and the MBT advance used."""
+    w = max(speed_rad_s, 0.0)
+    sigma_mbt = mbt_tab(p, tab, w, pman_d_kpa, x_egr)
+    if w <= 0.0:
+        return 0.0, 0.0, sigma_mbt
+    n_rpm = w * 30.0 / math.pi
+    eta_f = lookup2(tab, p.etaf_at, p.etaf_nx, p.etaf_ny, n_rpm, pman_d_kpa)
+    afi = lookup1(tab, p.afi_at, p.afi_n, af_d)
+    si = lookup1(tab, p.si_at, p.si_n, spark_deg - sigma_mbt)
+    w_eff = max(w, MIN_TORQUE_SPEED_RAD_S)
+    t_ind = eta_f * p.qlhv_j_kg * mdot_ao_d_kg_s / (p.af_stoich * w_eff) * afi * si
+    return t_ind, afi, sigma_mbt
+
+
+@njit(cache=True, inline="always")
+def friction_tab(p: EngineParams, tab: np.ndarray, speed_rad_s: float, pman_kpa: float) -> float:
+    """Friction + pumping torque T_fp(N, Pman), N m (0 at standstill: no rubbing without motion)."""
+    if speed_rad_s <= 0.0:
+        return 0.0
+    n_rpm = speed_rad_s * 30.0 / math.pi
+    return lookup2(tab, p.tfp_at, p.tfp_nx, p.tfp_ny, n_rpm, pman_kpa)
+
+
+@njit(cache=True, inline="always")
+def mbt_spark(p: EngineParams, speed_rad_s: float, pman_kpa: float, x_egr: float) -> float:
+    """:func:`mbt_tab` with the parameter record's tables."""
+    return mbt_tab(p, p.tables, speed_rad_s, pman_kpa, x_egr)
+
+
+@njit(cache=True, inline="always")
 def indicated_torque(
     p: EngineParams,
     speed_rad_s: float,
@@ -38,25 +82,23 @@ def indicated_torque(
     spark_deg: float,
     x_egr: float,
 ) -> tuple[float, float, float]:
-    """Gross indicated torque, N m, the A/F influence AFI (0 = misfire) and the MBT advance used."""
-    if speed_rad_s <= 0.0:
-        return 0.0, 0.0, mbt_spark(p, 0.0, pman_d_kpa, x_egr)
-    n_rpm = speed_rad_s * 30.0 / math.pi
-    eta_f = interp2(p.etaf_n_rpm, p.etaf_p_kpa, p.etaf, n_rpm, pman_d_kpa)
-    afi = interp1(p.afi_af, p.afi, af_d)
-    sigma_mbt = mbt_spark(p, speed_rad_s, pman_d_kpa, x_egr)
-    si = interp1(p.si_deg, p.si, spark_deg - sigma_mbt)
-    w_eff = max(speed_rad_s, MIN_TORQUE_SPEED_RAD_S)
-    t_ind = eta_f * p.qlhv_j_kg * mdot_ao_d_kg_s / (p.af_stoich * w_eff) * afi * si
-    return t_ind, afi, sigma_mbt
+    """:func:`indicated_tab` with the parameter record's tables."""
+    return indicated_tab(p, p.tables, speed_rad_s, pman_d_kpa, mdot_ao_d_kg_s, af_d, spark_deg,
+                         x_egr)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def friction_torque(p: EngineParams, speed_rad_s: float, pman_kpa: float) -> float:
-    """Friction + pumping torque T_fp(N, Pman), N m (0 at standstill: no rubbing without motion)."""
-    if speed_rad_s <= 0.0:
-        return 0.0
-    return interp2(p.tfp_n_rpm, p.tfp_p_kpa, p.tfp_nm, speed_rad_s * 30.0 / math.pi, pman_kpa)
+    """:func:`friction_tab` with the parameter record's tables."""
+    return friction_tab(p, p.tables, speed_rad_s, pman_kpa)
 
 
-__all__ = ["MIN_TORQUE_SPEED_RAD_S", "friction_torque", "indicated_torque", "mbt_spark"]
+__all__ = [
+    "MIN_TORQUE_SPEED_RAD_S",
+    "friction_tab",
+    "friction_torque",
+    "indicated_tab",
+    "indicated_torque",
+    "mbt_spark",
+    "mbt_tab",
+]

@@ -17,7 +17,7 @@ from hil.engine.flows import (
     throttle_flow,
 )
 from hil.engine.fuel import fuel_delays_s, gamma_fast_before_ivc, injected_fuel
-from hil.engine.params import choked_flux, params_from_config
+from hil.engine.params import choked_flux, params_from_config, table1d, table2d
 from hil.errors import ConfigError
 
 R = 287.0
@@ -36,7 +36,17 @@ def test_derived_constants() -> None:
     assert p.max_throttle_kg_s == pytest.approx(0.553, rel=3e-3)  # model.md b0
     assert p.c1_kg_k_kpa_rad == pytest.approx(1.0536e-3, rel=1e-4)
     # injector inverse starts at the dead time: zero fuel <-> 1 ms
-    assert p.inj_inv_pw_s[0] == pytest.approx(1e-3) and p.inj_inv_kg[0] == 0.0
+    inv_kg, inv_pw_s = table1d(p, "inj_inv")
+    assert inv_pw_s[0] == pytest.approx(1e-3) and inv_kg[0] == 0.0
+    # the packed tables give back the config's tables
+    tc_deg, tc = table1d(p, "tc")
+    cfg = tree()["engine"]["throttle"]["characteristic"]
+    np.testing.assert_array_equal(tc_deg, cfg["angle_deg"])
+    np.testing.assert_array_equal(tc, cfg["tc"])
+    n, m, ve = table2d(p, "ve")
+    cfg2 = tree()["engine"]["volumetric_efficiency"]
+    np.testing.assert_array_equal(ve, np.asarray(cfg2["values"]))
+    assert n.size == len(cfg2["speed_rpm"]) and m.size == len(cfg2["map_kpa"])
 
 
 def test_choked_throttle_flow_is_flat_and_scales_with_ambient() -> None:

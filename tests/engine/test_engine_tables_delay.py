@@ -104,3 +104,20 @@ def test_capacity_and_crank_delay_scaling() -> None:
     # invariant 7: dT2 = 4 pi / w exactly, crank-angle delays scale as 1 / w
     assert crank_delay_s(720.0, 100.0) == pytest.approx(4.0 * math.pi / 100.0, rel=1e-15)
     assert crank_delay_s(540.0, 50.0) == pytest.approx(2.0 * crank_delay_s(540.0, 100.0))
+
+
+def test_packed_lookups_match_the_array_versions() -> None:
+    from hil.engine.tables import lookup1, lookup2
+
+    rng = np.random.default_rng(4)
+    xp = np.cumsum(rng.uniform(0.1, 2.0, 9))
+    fp = rng.normal(size=9)
+    yp = np.cumsum(rng.uniform(1.0, 3.0, 5))
+    zp = np.ascontiguousarray(rng.normal(size=(9, 5)))
+    pad = np.array([7.0, 7.0, 7.0])
+    tab = np.concatenate([pad, xp, fp, xp, yp, zp.ravel(), pad])
+    for x in rng.uniform(xp[0] - 2.0, xp[-1] + 2.0, 100):
+        assert lookup1(tab, 3, 9, x) == interp1(xp, fp, x)
+        y = rng.uniform(yp[0] - 2.0, yp[-1] + 2.0)
+        assert lookup2(tab, 21, 9, 5, x, y) == pytest.approx(interp2(xp, yp, zp, x, y),
+                                                             abs=1e-14)
