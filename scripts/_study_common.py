@@ -155,6 +155,11 @@ def provenance(overrides: Sequence[str] = ()) -> str:
     try:
         commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
                                 capture_output=True, text=True, check=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "hil", "configs"],
+                               capture_output=True, text=True, check=True, timeout=10).stdout.strip()
+        if dirty:
+            # the numbers come from the working tree: say so rather than pin them on the commit
+            commit += " + uncommitted changes in hil/ or configs/"
     except (OSError, subprocess.SubprocessError):
         commit = "unknown"  # not a git clone (an sdist): the table still stands, without its commit
     return f"commit {commit}, default config {load_config(overrides=list(overrides)).digest[:12]}"
