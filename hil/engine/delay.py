@@ -39,7 +39,7 @@ def crank_delay_s(angle_deg: float, speed_rad_s: float) -> float:
     return angle_deg * math.pi / (180.0 * speed_rad_s)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def ring_reset(times: np.ndarray, values: np.ndarray, ring: np.ndarray) -> None:
     """Empty the ring."""
     times[:] = 0.0
@@ -48,7 +48,7 @@ def ring_reset(times: np.ndarray, values: np.ndarray, ring: np.ndarray) -> None:
     ring[RING_COUNT] = 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def ring_begin(times: np.ndarray, ring: np.ndarray, t_s: float) -> int:
     """Open the sample at time ``t_s`` and return its row; the caller then writes the channels.
 
@@ -69,7 +69,7 @@ def ring_begin(times: np.ndarray, ring: np.ndarray, t_s: float) -> int:
     return head
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def ring_fill(
     times: np.ndarray, values: np.ndarray, ring: np.ndarray, t_s: float, dt_s: float,
     row: np.ndarray,
@@ -88,7 +88,7 @@ def ring_fill(
     ring[RING_COUNT] = cap
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def ring_read(
     times: np.ndarray, values: np.ndarray, ring: np.ndarray, channel: int, tau_s: float,
     dt_hint_s: float,

@@ -91,7 +91,7 @@ def new_state(p: EngineParams, dt_s: float) -> EngineState:
     return st
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _step_core(
     x: np.ndarray,
     tm: np.ndarray,
@@ -250,7 +250,7 @@ def _step_core(
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
     """Fill ``y`` at the current state without advancing it (``y[Y_TIME_S]`` = current time).
 
@@ -261,7 +261,7 @@ def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
     """Advance the plant one explicit-Euler step of ``dt_s`` seconds and fill every ``y[Y_*]``.
 
@@ -276,7 +276,7 @@ def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.nda
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run(
     st: EngineState,
     p: EngineParams,

@@ -67,6 +67,15 @@ def test_nonfinite_input_is_reported_and_not_committed() -> None:
         m.step()
 
 
+def test_division_by_zero_gives_a_status_not_an_exception() -> None:
+    m = _trimmed()
+    x0 = m.st.x.copy()
+    m.u[lay.U_TAMB_K] = 0.0  # sqrt(Tstd / 0): the kernels use numpy's error model
+    y = np.zeros(lay.N_Y)
+    assert step(m.st, m.params, m.u, m.dt_s, y) == lay.STATUS_NONFINITE
+    np.testing.assert_array_equal(m.st.x, x0)
+
+
 def test_map_out_of_range_raises_with_values() -> None:
     m = EngineModel(params()._replace(max_map_kpa=100.0))
     u = base_inputs()
