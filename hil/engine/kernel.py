@@ -6,6 +6,10 @@ transport delays; see :mod:`hil.engine.delay`) and integer flags. ``step`` is ``
 exactly ``(EngineState, EngineParams, float64[::1], float, float64[::1])`` so other layers can
 call it from their own njit loops. It never allocates and returns a ``layout.STATUS_*`` code.
 
+Speed: the subsystem functions are inlined (``inline="always"``) into one step function that
+takes the arrays out of the tuples once; the numpy error model makes a division by zero an
+``inf``/``nan`` that the state guard reports instead of an exception.
+
 Timing of ``y``: states (speed, MAP, x_egr, film, crank, time) are the values *after* the step;
 flows and torques are the values the step used (evaluated at its start). At a steady state the two
 coincide; in a transient they differ by one step.

@@ -1,10 +1,14 @@
 """The plant's parameter record :class:`EngineParams` and its construction from the validated config.
 
-``EngineParams`` is an immutable ``NamedTuple`` of floats and contiguous ``float64`` table arrays,
-so the njit kernel receives it as one typed tuple. Derived constants (the choked throttle flow
-``MAX``, the speed-density constant ``C1``, the choked flux function) are computed here once, so
-the kernel does no set-up work. This module reads a plain mapping (``load_config().tree``) and
-never imports :mod:`hil.config`: the plant knows nothing of the layers above it.
+``EngineParams`` is an immutable ``NamedTuple`` of floats, integer table offsets and one contiguous
+``float64`` array ``tables`` holding every calibration table, so the njit kernel receives it as one
+typed tuple. All tables share one array because numba pays an atomic reference-count pair each
+time an array is taken out of a tuple: with 27 separate arrays that cost more than the physics.
+:func:`table1d` / :func:`table2d` give named views of the tables back. Derived constants (the
+choked throttle flow ``MAX``, the speed-density constant ``C1``, the choked flux function) are
+computed here once, so the kernel does no set-up work. This module reads a plain mapping
+(``load_config().tree``) and never imports :mod:`hil.config`: the plant knows nothing of the
+layers above it.
 """
 
 from __future__ import annotations

@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
-from engine_cases import base_inputs, params
+from engine_cases import base_inputs, params, tree
 
 from hil.engine import layout as lay
 from hil.engine.kernel import evaluate
 from hil.engine.model import EngineModel
+from hil.engine.params import params_from_config
 from hil.errors import ModelError
 
 RPM = math.pi / 30.0
@@ -163,3 +164,27 @@ def test_trim_fails_with_the_inputs_named() -> None:
     u[lay.U_LOAD_TORQUE_NM] = 500.0
     with pytest.raises(ModelError, match=r"cannot hold this load.*load_torque_nm=500"):
         m.trim(u)
+
+
+def test_vacuum_leak_flows_as_an_orifice_from_ambient_and_raises_the_speed() -> None:
+    m = EngineModel(params())
+    u = base_inputs()
+    u[lay.U_THROTTLE_DEG] = 5.0
+    m.trim(u)
+    w0 = m.st.x[0]
+    u[lay.U_LEAK_AREA_M2] = 10e-6
+    m.trim(u)
+    y = _y_at_state(m)
+    from hil.engine.flows import orifice_flow
+
+    expect = orifice_flow(m.params, 10e-6, 101.325, 298.0, y[lay.Y_MAP_KPA])
+    assert y[lay.Y_MDOT_LEAK_KG_S] == pytest.approx(expect, rel=1e-12)
+    assert y[lay.Y_MDOT_LEAK_KG_S] == pytest.approx(10e-6 * 101325 / math.sqrt(287 * 298) * 0.6847,
+                                                    rel=1e-3)  # choked at 25 kPa
+    assert y[lay.Y_MDOT_AI_KG_S] == pytest.approx(
+        y[lay.Y_MDOT_THROT_KG_S] + y[lay.Y_MDOT_IAC_KG_S] + y[lay.Y_MDOT_LEAK_KG_S], rel=1e-15)
+    assert m.st.x[0] > w0 + 10.0
+    # the config's leaks add up in the parameters
+    base = tree()
+    leaky = {**base, "disturbances": {**base["disturbances"], "vacuum_leak_area_m2": 4e-6}}
+    assert params_from_config(leaky).leak_area_m2 == pytest.approx(4e-6)
