@@ -1,17 +1,19 @@
 """Time-stamped delay lines: a ring of past samples read at ``t - tau(t)`` with linear interpolation.
 
-All channels of the plant share one ring of time stamps (they are pushed together once per step),
-so a delay line is one column of ``values``. A delay is defined in time, or in crank angle and
-converted with the *current* speed (``tau = angle*pi/(180*w)``), never as a number of steps:
-the read interpolates between the two stored samples that bracket ``t - tau``, so results are
-right when the step size or the speed changes. A delay longer than the stored history (start-up,
-very low speed, a stall) is clamped to the oldest sample.
+All channels of the plant share one ring (they are pushed together once per step), so a delay
+line is one column of the ring. A delay is defined in time, or in crank angle and converted with
+the *current* speed (``tau = angle*pi/(180*w)``), never as a number of steps: the read
+interpolates between the two stored samples that bracket ``t - tau``, so results are right when
+the step size or the speed changes. A delay longer than the stored history (start-up, very low
+speed, a stall) is clamped to the oldest sample.
 
-The ring is three arrays, kept in the engine state:
+Storage (kept in the engine state; few arrays, because each array handed around in njit code
+costs an atomic reference count):
 
-- ``times``: float64[::1] (capacity,) time stamps, s;
-- ``values``: float64[:, ::1] (capacity, n_channels);
-- ``ring``: int64[::1] (2,) = [index of the newest sample, number of valid samples].
+- ``hist``: float64[:, ::1] (capacity, 1 + n_channels); column 0 is the time stamp, s, column
+  ``1 + c`` channel ``c``;
+- ``meta[at]``, ``meta[at + 1]``: row of the newest sample and number of valid samples, stored as
+  exact integers in a float64 array (the state vector).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-RING_HEAD = 0
+RING_HEAD = 0  # offsets from ``at`` in ``meta``
 RING_COUNT = 1
 
 
@@ -35,63 +37,61 @@ def ring_capacity(max_delay_s: float, dt_s: float) -> int:
 
 
 def crank_delay_s(angle_deg: float, speed_rad_s: float) -> float:
-    """Time the crank needs to turn ``angle_deg`` at ``speed_rad_s`` (pure Python twin of the njit one)."""
+    """Time the crank needs to turn ``angle_deg`` at ``speed_rad_s``."""
     return angle_deg * math.pi / (180.0 * speed_rad_s)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def ring_reset(times: np.ndarray, values: np.ndarray, ring: np.ndarray) -> None:
+@njit(cache=True, error_model="numpy")
+def ring_reset(hist: np.ndarray, meta: np.ndarray, at: int) -> None:
     """Empty the ring."""
-    times[:] = 0.0
-    values[:, :] = 0.0
-    ring[RING_HEAD] = times.shape[0] - 1
-    ring[RING_COUNT] = 0
+    hist[:, :] = 0.0
+    meta[at + RING_HEAD] = hist.shape[0] - 1
+    meta[at + RING_COUNT] = 0.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def ring_begin(times: np.ndarray, ring: np.ndarray, t_s: float) -> int:
+def ring_begin(hist: np.ndarray, meta: np.ndarray, at: int, t_s: float) -> int:
     """Open the sample at time ``t_s`` and return its row; the caller then writes the channels.
 
     If the newest sample already has time ``t_s`` (an evaluation without a step, or a trim) the
     same row is reused, so time stamps stay strictly increasing.
     """
-    cap = times.shape[0]
-    head = ring[RING_HEAD]
-    if ring[RING_COUNT] > 0 and times[head] == t_s:
+    cap = hist.shape[0]
+    head = int(meta[at + RING_HEAD])
+    count = int(meta[at + RING_COUNT])
+    if count > 0 and hist[head, 0] == t_s:
         return head
-    head = head + 1
+    head += 1
     if head == cap:
         head = 0
-    times[head] = t_s
-    ring[RING_HEAD] = head
-    if ring[RING_COUNT] < cap:
-        ring[RING_COUNT] += 1
+    hist[head, 0] = t_s
+    meta[at + RING_HEAD] = head
+    if count < cap:
+        meta[at + RING_COUNT] = count + 1
     return head
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def ring_fill(
-    times: np.ndarray, values: np.ndarray, ring: np.ndarray, t_s: float, dt_s: float,
-    row: np.ndarray,
+    hist: np.ndarray, meta: np.ndarray, at: int, t_s: float, dt_s: float, row: np.ndarray
 ) -> None:
-    """Fill the whole ring with the constant sample ``row`` at times ``t_s, t_s - dt_s, ...``.
+    """Fill the whole ring with the constant channel values ``row`` at ``t_s, t_s - dt_s, ...``.
 
     Used by the trim: a steady state has had the same inputs forever.
     """
-    cap = times.shape[0]
+    cap = hist.shape[0]
     for k in range(cap):
         i = cap - 1 - k
-        times[i] = t_s - k * dt_s
-        for c in range(values.shape[1]):
-            values[i, c] = row[c]
-    ring[RING_HEAD] = cap - 1
-    ring[RING_COUNT] = cap
+        hist[i, 0] = t_s - k * dt_s
+        for c in range(row.shape[0]):
+            hist[i, 1 + c] = row[c]
+    meta[at + RING_HEAD] = cap - 1
+    meta[at + RING_COUNT] = cap
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def ring_read(
-    times: np.ndarray, values: np.ndarray, ring: np.ndarray, channel: int, tau_s: float,
-    dt_hint_s: float,
+    hist: np.ndarray, meta: np.ndarray, at: int, channel: int, tau_s: float, dt_hint_s: float
 ) -> float:
     """Value of ``channel`` at ``t_newest - tau_s``, linearly interpolated, clamped to the history.
 
@@ -99,19 +99,20 @@ def ring_read(
     by walking the time stamps, so a changed step size gives the right answer, just a few more
     iterations.
     """
-    cap = times.shape[0]
-    count = ring[RING_COUNT]
-    head = ring[RING_HEAD]
+    cap = hist.shape[0]
+    count = int(meta[at + RING_COUNT])
+    head = int(meta[at + RING_HEAD])
+    col = 1 + channel
     if count == 0:
         return 0.0
     if not (tau_s > 0.0):
-        return values[head, channel]
-    t_q = times[head] - tau_s
+        return hist[head, col]
+    t_q = hist[head, 0] - tau_s
     oldest = head - (count - 1)
     if oldest < 0:
         oldest += cap
-    if t_q <= times[oldest]:
-        return values[oldest, channel]
+    if t_q <= hist[oldest, 0]:
+        return hist[oldest, col]
     # k = samples back from the head of the sample at or just before t_q
     k = int(tau_s / dt_hint_s) if dt_hint_s > 0.0 else 0
     if k > count - 1:
@@ -119,16 +120,16 @@ def ring_read(
     i = head - k
     if i < 0:
         i += cap
-    while times[i] > t_q:  # too new: step back (terminates: times[oldest] < t_q)
+    while hist[i, 0] > t_q:  # too new: step back (terminates: the oldest sample is < t_q)
         i = i - 1 if i > 0 else cap - 1
     while True:  # too old: step forward while the next sample is still <= t_q
         j = i + 1 if i + 1 < cap else 0
-        if times[j] > t_q:
+        if hist[j, 0] > t_q:
             break
         i = j
     j = i + 1 if i + 1 < cap else 0
-    w = (t_q - times[i]) / (times[j] - times[i])
-    return values[i, channel] + w * (values[j, channel] - values[i, channel])
+    w = (t_q - hist[i, 0]) / (hist[j, 0] - hist[i, 0])
+    return hist[i, col] + w * (hist[j, col] - hist[i, col])
 
 
 __all__ = [

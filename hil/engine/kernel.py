@@ -2,7 +2,8 @@
 
 State (:class:`EngineState`, opaque to the layers above): the continuous states ``x[X_*]``, a
 ring of past samples for the delay lines (fuel transport, induction-to-power, EGO event and
-transport delays; see :mod:`hil.engine.delay`) and integer flags. ``step`` is ``@njit`` and takes
+transport delays; see :mod:`hil.engine.delay`); the stall flag and the ring's head and count sit
+in the state vector as exact integers, so the state is two arrays. ``step`` is ``@njit`` and takes
 exactly ``(EngineState, EngineParams, float64[::1], float, float64[::1])`` so other layers can
 call it from their own njit loops. It never allocates and returns a ``layout.STATUS_*`` code.
 
@@ -37,7 +38,9 @@ X_EGR_FRACTION = 2  # EGR mass fraction in the manifold
 X_FUEL_SLOW_KG_S = 3  # mdot_fs1: fuel leaving the wall film
 X_CRANK_DEG = 4  # accumulated crank angle
 X_TIME_S = 5
-N_X = 6
+X_STALLED = 6  # 1.0 once the engine has stopped
+X_RING = 7  # X_RING, X_RING + 1: the delay ring's newest row and sample count
+N_X = 9
 
 # ---- delay-line channels (columns of the ring) -----------------------------------------------
 H_FI_BEFORE_IVC = 0  # mdot_fi * gamma (fast fuel that enters with this intake event)
@@ -48,9 +51,6 @@ H_AF = 4  # port A/F (induction-to-power and EGO)
 H_MAP = 5  # Pman (induction-to-power)
 N_H = 6
 
-# ---- integer flags ----------------------------------------------------------------------------
-F_STALLED = 0
-N_FLAGS = 1
 
 #: A/F reported when no fuel reaches the port (beyond every AFI table: misfire)
 AF_NO_FUEL = 99.0
@@ -61,11 +61,8 @@ MIN_HISTORY_SPEED_RPM = 300.0
 class EngineState(NamedTuple):
     """Opaque plant state: arrays only, so njit code can hold and pass it."""
 
-    x: np.ndarray  # float64[::1] (N_X,) continuous states
-    times: np.ndarray  # float64[::1] (capacity,) ring time stamps, s
-    values: np.ndarray  # float64[:, ::1] (capacity, N_H) ring samples
-    ring: np.ndarray  # int64[::1] (2,) ring head and count
-    flags: np.ndarray  # int64[::1] (N_FLAGS,)
+    x: np.ndarray  # float64[::1] (N_X,) states X_*, the stall flag and the ring indices
+    hist: np.ndarray  # float64[:, ::1] (capacity, 1 + N_H) delay ring: time, channels H_*
 
 
 def history_seconds(p: EngineParams, min_speed_rpm: float = MIN_HISTORY_SPEED_RPM) -> float:
@@ -85,23 +82,17 @@ def new_state(p: EngineParams, dt_s: float) -> EngineState:
     cap = ring_capacity(history_seconds(p), dt_s)
     st = EngineState(
         x=np.zeros(N_X),
-        times=np.zeros(cap),
-        values=np.zeros((cap, N_H)),
-        ring=np.zeros(2, dtype=np.int64),
-        flags=np.zeros(N_FLAGS, dtype=np.int64),
+        hist=np.zeros((cap, 1 + N_H)),
     )
     st.x[X_MAP_KPA] = p.pstd_kpa
-    ring_reset(st.times, st.values, st.ring)
+    ring_reset(st.hist, st.x, X_RING)
     return st
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _step_core(
     x: np.ndarray,
-    tm: np.ndarray,
-    vals: np.ndarray,
-    rg: np.ndarray,
-    flags: np.ndarray,
+    hist: np.ndarray,
     p: EngineParams,
     tab: np.ndarray,
     u: np.ndarray,
@@ -138,30 +129,30 @@ def _step_core(
         p, tab, w, m_ao, u[lay.U_IDEAL_AF], u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
     )
     gamma = gamma_fast_before_ivc(pw_s, w, soi)
-    row = ring_begin(tm, rg, t)
-    vals[row, H_FI_BEFORE_IVC] = m_fi * gamma
-    vals[row, H_FI_AFTER_IVC] = m_fi * (1.0 - gamma)
-    vals[row, H_FI] = m_fi
-    vals[row, H_AO] = m_ao
-    vals[row, H_MAP] = pman
+    row = ring_begin(hist, x, X_RING, t)
+    hist[row, 1 + H_FI_BEFORE_IVC] = m_fi * gamma
+    hist[row, 1 + H_FI_AFTER_IVC] = m_fi * (1.0 - gamma)
+    hist[row, 1 + H_FI] = m_fi
+    hist[row, 1 + H_AO] = m_ao
+    hist[row, 1 + H_MAP] = pman
     w_d = max(w, 1e-9)
     s_per_deg = math.pi / (180.0 * w_d)  # crank angle -> time at the current speed
     dt1 = (p.cmd_to_soi_deg + soi) * s_per_deg
     dt2 = 4.0 * math.pi / w_d
-    m_ff3 = p.eps_fast * ring_read(tm, vals, rg, H_FI_BEFORE_IVC, dt1, dt_s)
-    m_ff2 = p.eps_fast * ring_read(tm, vals, rg, H_FI_AFTER_IVC, dt1 + dt2, dt_s)
-    m_film_in = (1.0 - p.eps_fast) * ring_read(tm, vals, rg, H_FI, dt1, dt_s)
+    m_ff3 = p.eps_fast * ring_read(hist, x, X_RING, H_FI_BEFORE_IVC, dt1, dt_s)
+    m_ff2 = p.eps_fast * ring_read(hist, x, X_RING, H_FI_AFTER_IVC, dt1 + dt2, dt_s)
+    m_film_in = (1.0 - p.eps_fast) * ring_read(hist, x, X_RING, H_FI, dt1, dt_s)
     m_fo = m_ff2 + m_ff3 + fs1
     af_port = m_ao / m_fo if m_fo > 1e-12 else AF_NO_FUEL
     if af_port > AF_NO_FUEL:
         af_port = AF_NO_FUEL
-    vals[row, H_AF] = af_port
+    hist[row, 1 + H_AF] = af_port
 
     # torque (D): air charge, A/F and MAP one induction-to-power delay back
     dt_it = p.induction_to_power_deg * s_per_deg
-    m_ao_d = ring_read(tm, vals, rg, H_AO, dt_it, dt_s)
-    af_d = ring_read(tm, vals, rg, H_AF, dt_it, dt_s)
-    pman_d = ring_read(tm, vals, rg, H_MAP, dt_it, dt_s)
+    m_ao_d = ring_read(hist, x, X_RING, H_AO, dt_it, dt_s)
+    af_d = ring_read(hist, x, X_RING, H_AF, dt_it, dt_s)
+    pman_d = ring_read(hist, x, X_RING, H_MAP, dt_it, dt_s)
     if u[lay.U_SPARK_MBT] > 0.0:
         spark = mbt_tab(p, tab, w, pman, x_egr)
     else:
@@ -174,7 +165,7 @@ def _step_core(
     pexh, texh = exhaust_tab(p, tab, w, pman, m_port + m_fo, pamb)
     m_egri = orifice_tab(p, tab, u[lay.U_EGR_CDA_M2], pexh, texh, pman)
     dt_ego = p.ego_event_delay_deg * s_per_deg + p.ego_transport_delay_s
-    af_exh = ring_read(tm, vals, rg, H_AF, dt_ego, dt_s)
+    af_exh = ring_read(hist, x, X_RING, H_AF, dt_ego, dt_s)
 
     # derivatives (B, C, rotational dynamics)
     m_man = pman * 1e3 * p.vman_m3 / (p.r_j_kg_k * p.tman_k)
@@ -215,10 +206,10 @@ def _step_core(
     y[lay.Y_PAMB_KPA] = pamb
     y[lay.Y_TAMB_K] = tamb
     y[lay.Y_MISFIRE] = 1.0 if (afi <= 0.0 and w > 0.0) else 0.0
-    y[lay.Y_STALLED] = float(flags[F_STALLED])
+    y[lay.Y_STALLED] = x[X_STALLED]
     y[lay.Y_CRANK_DEG] = x[X_CRANK_DEG]
     if not commit:
-        return lay.STATUS_STALLED if flags[F_STALLED] != 0 else lay.STATUS_OK
+        return lay.STATUS_STALLED if x[X_STALLED] != 0.0 else lay.STATUS_OK
     w_new = x[X_SPEED_RAD_S] + dt_s * d_w
     p_new = x[X_MAP_KPA] + dt_s * d_pman
     xe_new = x[X_EGR_FRACTION] + dt_s * d_xegr
@@ -233,10 +224,10 @@ def _step_core(
     if w_new <= 0.0:
         # a stalled engine stops; it does not run backwards (a restart sets the speed from outside)
         w_new = 0.0
-        flags[F_STALLED] = 1
+        x[X_STALLED] = 1.0
         status = lay.STATUS_STALLED
     else:
-        flags[F_STALLED] = 0
+        x[X_STALLED] = 0.0
     x[X_CRANK_DEG] += dt_s * x[X_SPEED_RAD_S] * 180.0 / math.pi
     x[X_SPEED_RAD_S] = w_new
     x[X_MAP_KPA] = p_new
@@ -249,7 +240,7 @@ def _step_core(
     y[lay.Y_MAP_KPA] = p_new
     y[lay.Y_X_EGR] = x[X_EGR_FRACTION]
     y[lay.Y_M_FILM_KG] = p.tau_film_s * x[X_FUEL_SLOW_KG_S]
-    y[lay.Y_STALLED] = float(flags[F_STALLED])
+    y[lay.Y_STALLED] = x[X_STALLED]
     y[lay.Y_CRANK_DEG] = x[X_CRANK_DEG]
     return status
 
@@ -261,7 +252,7 @@ def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np
     It writes the current sample into the delay lines (the same one the next ``step`` writes).
     """
     return _step_core(
-        st.x, st.times, st.values, st.ring, st.flags, p, p.tables, u, dt_s, y, False
+        st.x, st.hist, p, p.tables, u, dt_s, y, False
     )
 
 
@@ -276,7 +267,7 @@ def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.nda
         MAP would leave [min_map_kpa, max_map_kpa] (the step is then not committed).
     """
     return _step_core(
-        st.x, st.times, st.values, st.ring, st.flags, p, p.tables, u, dt_s, y, True
+        st.x, st.hist, p, p.tables, u, dt_s, y, True
     )
 
 
@@ -315,7 +306,6 @@ def run(
 
 __all__ = [
     "AF_NO_FUEL",
-    "F_STALLED",
     "MIN_HISTORY_SPEED_RPM",
     "N_H",
     "N_X",
@@ -323,7 +313,9 @@ __all__ = [
     "X_EGR_FRACTION",
     "X_FUEL_SLOW_KG_S",
     "X_MAP_KPA",
+    "X_RING",
     "X_SPEED_RAD_S",
+    "X_STALLED",
     "X_TIME_S",
     "EngineState",
     "evaluate",

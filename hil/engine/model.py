@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from hil.engine import layout as lay
-from hil.engine.kernel import F_STALLED, X_TIME_S, EngineState, new_state, run, step
+from hil.engine.kernel import X_STALLED, X_TIME_S, EngineState, new_state, run, step
 from hil.engine.params import EngineParams
 from hil.engine.tables import interp1
 from hil.engine.trim import trim, trim_at_speed
@@ -92,7 +92,7 @@ class EngineModel:
     @property
     def stalled(self) -> bool:
         """True while the engine is stopped after a stall."""
-        return bool(self.st.flags[F_STALLED])
+        return bool(self.st.x[X_STALLED] != 0.0)
 
     def _inputs(self, u: np.ndarray | None) -> np.ndarray:
         if u is None:

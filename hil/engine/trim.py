@@ -25,7 +25,6 @@ from hil.engine.flows import exhaust_state, iac_flow, orifice_flow, port_flow, t
 from hil.engine.fuel import gamma_fast_before_ivc, injected_fuel
 from hil.engine.kernel import (
     AF_NO_FUEL,
-    F_STALLED,
     H_AF,
     H_AO,
     H_FI,
@@ -36,7 +35,9 @@ from hil.engine.kernel import (
     X_EGR_FRACTION,
     X_FUEL_SLOW_KG_S,
     X_MAP_KPA,
+    X_RING,
     X_SPEED_RAD_S,
+    X_STALLED,
     X_TIME_S,
     EngineState,
 )
@@ -146,7 +147,7 @@ def _set_steady(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, w:
     st.x[X_MAP_KPA] = pman
     st.x[X_EGR_FRACTION] = x_egr
     st.x[X_FUEL_SLOW_KG_S] = (1.0 - p.eps_fast) * m_fi
-    st.flags[F_STALLED] = 0
+    st.x[X_STALLED] = 0.0
     row = np.empty(N_H)
     row[H_FI_BEFORE_IVC] = m_fi * gamma
     row[H_FI_AFTER_IVC] = m_fi * (1.0 - gamma)
@@ -155,7 +156,7 @@ def _set_steady(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, w:
     row[H_AF] = min(m_ao / m_fi, AF_NO_FUEL) if m_fi > 1e-12 else AF_NO_FUEL
     row[H_MAP] = pman
     # the newest sample sits one step before now: the next step writes "now"
-    ring_fill(st.times, st.values, st.ring, st.x[X_TIME_S] - dt_s, dt_s, row)
+    ring_fill(st.hist, st.x, X_RING, st.x[X_TIME_S] - dt_s, dt_s, row)
     return TRIM_OK
 
 

@@ -7,7 +7,7 @@ import pytest
 from engine_cases import base_inputs, params, tree
 
 from hil.engine import layout as lay
-from hil.engine.kernel import X_MAP_KPA, X_SPEED_RAD_S, step
+from hil.engine.kernel import X_MAP_KPA, X_SPEED_RAD_S, X_TIME_S, step
 from hil.engine.model import EngineModel, default_inputs
 from hil.errors import ModelError
 
@@ -62,7 +62,7 @@ def test_nonfinite_input_is_reported_and_not_committed() -> None:
     m.u[lay.U_THROTTLE_DEG] = np.nan
     y = np.zeros(lay.N_Y)
     assert step(m.st, m.params, m.u, m.dt_s, y) == lay.STATUS_NONFINITE
-    np.testing.assert_array_equal(m.st.x, x0)
+    np.testing.assert_array_equal(m.st.x[: X_TIME_S + 1], x0[: X_TIME_S + 1])  # states, time
     with pytest.raises(ModelError, match=r"non-finite state at t=0\.000000 s .*map_kpa="):
         m.step()
 
@@ -73,7 +73,7 @@ def test_division_by_zero_gives_a_status_not_an_exception() -> None:
     m.u[lay.U_TAMB_K] = 0.0  # sqrt(Tstd / 0): the kernels use numpy's error model
     y = np.zeros(lay.N_Y)
     assert step(m.st, m.params, m.u, m.dt_s, y) == lay.STATUS_NONFINITE
-    np.testing.assert_array_equal(m.st.x, x0)
+    np.testing.assert_array_equal(m.st.x[: X_TIME_S + 1], x0[: X_TIME_S + 1])  # states, time
 
 
 def test_map_out_of_range_raises_with_values() -> None:

@@ -50,51 +50,50 @@ def test_interp2_matches_slow_reference() -> None:
     assert interp2(xp, yp, zp, xp[3], yp[4]) == pytest.approx(zp[3, 4], abs=1e-14)
 
 
-def _ring(cap: int, nch: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    times = np.zeros(cap)
-    values = np.zeros((cap, nch))
-    ring = np.zeros(2, dtype=np.int64)
-    ring_reset(times, values, ring)
-    return times, values, ring
+def _ring(cap: int, nch: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    hist = np.zeros((cap, 1 + nch))
+    meta = np.zeros(4)  # ring indices at offset 1, to check the offset is honoured
+    ring_reset(hist, meta, 1)
+    return hist, meta
 
 
 def test_ring_read_interpolates_a_ramp_exactly_with_variable_step() -> None:
-    times, values, ring = _ring(64)
+    hist, meta = _ring(64)
     rng = np.random.default_rng(3)
     t = 0.0
     for _ in range(200):  # wraps the ring several times; the step size changes every sample
-        row = ring_begin(times, ring, t)
-        values[row, 0] = 3.0 * t + 1.0
-        values[row, 1] = -t
+        row = ring_begin(hist, meta, 1, t)
+        hist[row, 1] = 3.0 * t + 1.0
+        hist[row, 2] = -t
         t += rng.uniform(0.5e-3, 2e-3)
-    t_new = times[ring[0]]
+    t_new = hist[int(meta[1]), 0]
     for tau in (0.0, 0.7e-3, 5.3e-3, 20.1e-3, 40e-3):
-        assert ring_read(times, values, ring, 0, tau, 1e-3) == pytest.approx(
+        assert ring_read(hist, meta, 1, 0, tau, 1e-3) == pytest.approx(
             3.0 * (t_new - tau) + 1.0, abs=1e-12
         )
         # a wrong step hint only costs search iterations
-        assert ring_read(times, values, ring, 1, tau, 1e-4) == pytest.approx(-(t_new - tau),
-                                                                             abs=1e-12)
+        assert ring_read(hist, meta, 1, 1, tau, 1e-4) == pytest.approx(-(t_new - tau), abs=1e-12)
+    assert meta[0] == 0.0 and meta[3] == 0.0
 
 
 def test_ring_read_clamps_to_the_oldest_sample() -> None:
-    times, values, ring = _ring(8, 1)
+    hist, meta = _ring(8, 1)
     for k in range(20):
-        row = ring_begin(times, ring, k * 0.01)
-        values[row, 0] = float(k)
-    assert ring[RING_COUNT] == 8
-    assert ring_read(times, values, ring, 0, 10.0, 0.01) == 12.0  # oldest of k = 12..19
-    assert ring_read(times, values, ring, 0, math.inf, 0.01) == 12.0
-    assert ring_read(times, values, ring, 0, 0.0, 0.01) == 19.0
+        row = ring_begin(hist, meta, 1, k * 0.01)
+        hist[row, 1] = float(k)
+    assert meta[1 + RING_COUNT] == 8
+    assert ring_read(hist, meta, 1, 0, 10.0, 0.01) == 12.0  # oldest of k = 12..19
+    assert ring_read(hist, meta, 1, 0, math.inf, 0.01) == 12.0
+    assert ring_read(hist, meta, 1, 0, 0.0, 0.01) == 19.0
 
 
 def test_ring_begin_reuses_a_sample_at_the_same_time_and_fill_is_constant() -> None:
-    times, values, ring = _ring(16, 2)
-    ring_fill(times, values, ring, 1.0, 1e-3, np.array([2.0, 5.0]))
-    assert times[ring[0]] == 1.0
-    assert ring_read(times, values, ring, 1, 0.0123, 1e-3) == 5.0
-    r1 = ring_begin(times, ring, 1.0)
-    assert r1 == ring[0] and ring[RING_COUNT] == 16
+    hist, meta = _ring(16, 2)
+    ring_fill(hist, meta, 1, 1.0, 1e-3, np.array([2.0, 5.0]))
+    assert hist[int(meta[1]), 0] == 1.0
+    assert ring_read(hist, meta, 1, 1, 0.0123, 1e-3) == 5.0
+    r1 = ring_begin(hist, meta, 1, 1.0)
+    assert r1 == int(meta[1]) and meta[1 + RING_COUNT] == 16
 
 
 def test_capacity_and_crank_delay_scaling() -> None:
