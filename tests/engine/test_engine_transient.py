@@ -203,3 +203,34 @@ def test_time_to_speed_scales_with_inertia() -> None:
     t2 = time_to(0.4)
     # the manifold (45 ms) and fuel delays are faster than the crank, so the ratio is close to 2
     assert t2 / t1 == pytest.approx(2.0, rel=0.05)
+
+
+def test_variable_step_size_gives_the_same_transient(paper: np.ndarray) -> None:
+    """Delays are in time and crank angle, so alternating 0.25 / 0.75 ms steps change little."""
+    from engine_cases import TIP_IN_POINTS
+
+    from hil.engine.kernel import step
+
+    p = params()
+    m = EngineModel(p, 5e-4)
+    u = base_inputs()
+    u[lay.U_THROTTLE_DEG] = 5.0
+    m.trim(u)
+    y = np.zeros(lay.N_Y)
+    t = 0.0
+    out = []
+    k = 0
+    while t < 3.0 - 1e-9:
+        dt = 2.5e-4 if k % 2 == 0 else 7.5e-4
+        u[lay.U_THROTTLE_DEG] = np.interp(t, TIP_IN_POINTS[:, 0], TIP_IN_POINTS[:, 1])
+        assert step(m.st, p, u, dt, y) == lay.STATUS_OK
+        t += dt
+        k += 1
+        if k % 2 == 0:  # every 1 ms, on the same grid as every other row of the reference
+            out.append(y.copy())
+    var = np.array(out)
+    ref = paper[1::2]
+    np.testing.assert_allclose(var[:, lay.Y_TIME_S], ref[:, lay.Y_TIME_S], atol=1e-9)
+    for col in (lay.Y_SPEED_RAD_S, lay.Y_MAP_KPA):
+        err = np.abs(var[:, col] - ref[:, col]).max() / np.abs(ref[:, col]).max()
+        assert err < 0.02, (lay.Y_NAMES[col], err)
