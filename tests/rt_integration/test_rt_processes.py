@@ -1,0 +1,101 @@
+"""``hil run`` and ``hil demo`` as processes: clean shutdown on SIGINT/SIGTERM, the demo's output.
+
+Only python-can's ``virtual`` bus here (in-process, so ``hil run`` has no ECU and sits in
+fail-safe; that is not what these tests look at).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from .conftest import ENV, PYTHON, RING_OVERRIDE, new_channel
+
+#: prepare() (imports, numba cache load, trim, warm-up) before the loop starts, generously
+START_TIMEOUT_S = 60.0
+
+
+def _wait_for_line(proc: subprocess.Popen[str], marker: str, timeout_s: float) -> list[str]:
+    """Read ``proc.stderr`` until a line containing ``marker``; return the lines read."""
+    lines: list[str] = []
+    found = threading.Event()
+
+    def reader() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+            if marker in line:
+                found.set()
+        found.set()  # EOF: the process ended
+
+    threading.Thread(target=reader, daemon=True).start()
+    if not found.wait(timeout_s):
+        proc.kill()
+        raise AssertionError(f"no {marker!r} from the target within {timeout_s} s: {lines}")
+    return lines
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_stops_run_cleanly(tmp_path: Path, signum: signal.Signals) -> None:
+    report_path = tmp_path / "report.json"
+    cmd = [PYTHON, "-m", "hil", "run", "-i", "virtual", "-c", new_channel("sig"),
+           "--duration", "30", "--report", str(report_path), "--set", RING_OVERRIDE]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        # the start line is written just before the loop runs
+        _wait_for_line(proc, "until 30 s", START_TIMEOUT_S)
+        time.sleep(2.0)
+        assert proc.poll() is None, "the target ended before the signal"
+        sent_at = time.monotonic()
+        proc.send_signal(signum)
+        out, _ = proc.communicate(timeout=30)
+        stop_s = time.monotonic() - sent_at
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out
+    assert report_path.exists()
+    assert report_path.with_suffix(".png").exists()
+    report = json.loads(report_path.read_text())
+    run = report["run"]
+    assert signum.name in run["stop_reason"]
+    assert not run["aborted"]
+    # stopped after ~2 s of 30: the signal ended the loop, not the duration
+    assert 1.5 < run["duration_s"] < 20.0
+    assert run["ticks_released"] == pytest.approx(run["duration_s"] / 5e-4, rel=0.05)
+    assert stop_s < 20.0
+    # the summary was printed on the way out
+    assert any(line.startswith("T:0") for line in out.splitlines()), out
+
+
+@pytest.mark.slow
+def test_demo_runs_and_reports(tmp_path: Path) -> None:
+    report_path = tmp_path / "demo.json"
+    proc = subprocess.run(
+        [PYTHON, "-m", "hil", "demo", "--duration", "3", "--report", str(report_path),
+         "--log", str(tmp_path / "demo.csv"), "--set", RING_OVERRIDE],
+        cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=180, check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    summary = [line for line in proc.stdout.splitlines() if line.startswith("T:0")]
+    assert len(summary) == 1, proc.stdout
+    # cyclictest style: T:0 P:<prio> I:<interval us> C:<cycles> ...
+    assert " I:500 " in summary[0]
+    assert report_path.exists() and (tmp_path / "demo.csv").exists()
+    report = json.loads(report_path.read_text())
+    assert report["run"]["duration_s"] == pytest.approx(3.0, abs=0.2)
+    cycles = int(summary[0].split(" C:")[1].split()[0])
+    # C: counts the steady-state cycles, as the report's metrics do (start-up window apart)
+    assert cycles == report["run"]["ticks_executed"] - report["run"]["startup_ticks"]
+    rx = report["can"]["rx"]["ECU_Command"]
+    assert rx["accepted"] >= 0.9 * 3.0 / 5e-3
+    assert "ECU commands accepted" in proc.stdout

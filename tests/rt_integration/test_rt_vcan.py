@@ -1,0 +1,91 @@
+"""Target and ECU as processes on SocketCAN ``vcan0``, seen by a third-party reader.
+
+``python -m can.logger -i socketcan -c vcan0 -f log.asc`` records the bus beside ``hil ecu`` and
+``hil run``; the recorded sensor frames must come at their DBC periods and ``cantools decode``
+must turn them into plausible engineering values. Skipped without ``vcan0``
+(``sudo scripts/setup_vcan.sh`` creates it where the kernel has the vcan module).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from hil.io.bus import vcan_available
+
+from .conftest import ENV, PYTHON, RING_OVERRIDE, cantools_decode, events_of, figures
+
+pytestmark = [
+    pytest.mark.vcan,
+    pytest.mark.slow,
+    pytest.mark.skipif(not vcan_available("vcan0"),
+                       reason="no SocketCAN vcan0 here (run sudo scripts/setup_vcan.sh; this "
+                       "kernel may lack the vcan module)"),
+]
+
+DURATION_S = 3.0
+BUS = ["-i", "socketcan", "-c", "vcan0"]
+
+
+def _wait_for(path: Path, text: str, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"no {text!r} in {path} within {timeout_s} s")
+
+
+def test_vcan_target_ecu_and_third_party_reader(tmp_path: Path) -> None:
+    logger_out = tmp_path / "logger.out"
+    ecu_out = tmp_path / "ecu.out"
+    with open(logger_out, "w") as lfh, open(ecu_out, "w") as efh:
+        logger = subprocess.Popen([PYTHON, "-m", "can.logger", *BUS, "-f", "log.asc"],
+                                  cwd=tmp_path, env=ENV, stdout=lfh, stderr=subprocess.STDOUT)
+        ecu = subprocess.Popen([PYTHON, "-m", "hil", "ecu", *BUS, "--duration", "120"],
+                               cwd=tmp_path, env=ENV, stdout=efh, stderr=subprocess.STDOUT)
+        try:
+            _wait_for(logger_out, "Connected to", 60)
+            _wait_for(ecu_out, "hil ecu:", 60)
+            run = subprocess.run(
+                [PYTHON, "-m", "hil", "run", *BUS, "--duration", str(DURATION_S), "--report",
+                 "report.json", "--set", RING_OVERRIDE],
+                cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=180, check=False,
+            )
+        finally:
+            ecu.terminate()
+            logger.send_signal(signal.SIGINT)  # can.logger closes its file on KeyboardInterrupt
+            for proc in (ecu, logger):
+                try:
+                    proc.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+    assert run.returncode == 0, run.stdout + run.stderr
+    report = json.loads((tmp_path / "report.json").read_text())
+    print(f"\nvcan0: {figures(report)}")
+    rx = report["can"]["rx"]["ECU_Command"]
+    assert rx["accepted"] >= 0.9 * DURATION_S / 5e-3
+    assert all(e["t_s"] < 0.02 for e in events_of(report, "fail_safe_entered"))
+
+    msgs = list(can.LogReader(str(tmp_path / "log.asc")))
+    for frame_id, period_s in ((0x100, 5e-3), (0x101, 10e-3), (0x110, 0.1)):
+        stamps = np.array([m.timestamp for m in msgs if m.arbitration_id == frame_id])
+        # every sensor frame of the run reached the reader, at its DBC period
+        assert len(stamps) == pytest.approx(DURATION_S / period_s, rel=0.05, abs=1)
+        assert float(np.median(np.diff(stamps))) == pytest.approx(period_s, rel=0.02)
+
+    sensor_t = [m.timestamp for m in msgs if m.arbitration_id == 0x100]
+    during = [m for m in msgs if sensor_t[0] <= m.timestamp <= sensor_t[-1]]
+    decoded = cantools_decode(during)
+    rpm = np.array([v["EngineSpeed"] for name, v in decoded if name == "HIL_Engine1"])
+    map_kpa = np.array([v["ManifoldPressure"] for name, v in decoded if name == "HIL_Engine1"])
+    assert rpm.size and np.all((rpm > 500.0) & (rpm < 7000.0))
+    assert np.all((map_kpa > 10.0) & (map_kpa < 105.0))

@@ -1,0 +1,199 @@
+"""Target + reference ECU on one in-process ``virtual`` bus: the paper's tip-in in real time.
+
+One 3 s run (module fixture) is checked for the CAN contract (commands accepted, sensor frames at
+their DBC periods, no fail-safe), the report's shape, and against the lockstep run of the same
+scenario (:func:`hil.target.offline.simulate` with the AMS ECU).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hil.ecu.node import load_dbc
+from hil.scenario import load_scenario
+from hil.target.offline import simulate
+
+from .conftest import (
+    PERIOD_S,
+    SWITCH_INTERVAL_S,
+    EcuThread,
+    explained_fail_safe,
+    fail_safe_episodes,
+    figures,
+    new_channel,
+    options,
+    read_log,
+    rt_config,
+    run_target_in_thread_context,
+)
+
+DURATION_S = 3.0
+REPORT_KEYS = ("run", "counters", "metrics_us", "load", "histograms", "worst_ticks", "startup",
+               "can", "events")
+
+
+@pytest.fixture(scope="module")
+def tipin_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """3 s of paper_tipin, target in this thread, ECU (AMS fuelling) in another."""
+    tmp = tmp_path_factory.mktemp("tipin")
+    cfg = rt_config("ecu.fuel_mode=ams")
+    channel = new_channel("tipin")
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    ecu = EcuThread(channel, cfg).start()
+    try:
+        report = run_target_in_thread_context(cfg, channel, options(tmp, "paper_tipin", DURATION_S))
+    finally:
+        ecu.kill()
+        sys.setswitchinterval(previous)
+    assert ecu.stats is not None
+    print(f"\nvirtual closed loop: {figures(report)}; ECU {ecu.stats}")
+    return {"report": report, "log": read_log(tmp / "log.csv"), "ecu": ecu, "tmp": tmp,
+            "cfg": cfg}
+
+
+def test_report_has_every_section(tipin_run: dict[str, Any]) -> None:
+    report = tipin_run["report"]
+    for key in REPORT_KEYS:
+        assert key in report, f"report section {key!r} missing"
+    for metric in ("wakeup_latency", "TET", "response_time", "lateness", "phase.rx"):
+        assert {"p50", "p99", "max"} <= set(report["metrics_us"][metric]), metric
+    can_ = report["can"]
+    for key in ("tx", "rx", "command_timeouts", "fail_safe_entries", "clamped_commands"):
+        assert key in can_, f"report can.{key} missing"
+    assert report["run"]["stop_reason"] == "duration"
+    assert report["run"]["ticks_released"] == pytest.approx(DURATION_S / PERIOD_S, abs=2)
+    assert Path(tipin_run["tmp"] / "report.png").exists()
+
+
+def test_ecu_commands_accepted_and_no_fail_safe(tipin_run: dict[str, Any]) -> None:
+    report, ecu = tipin_run["report"], tipin_run["ecu"]
+    rx = report["can"]["rx"]["ECU_Command"]
+    sent = ecu.stats.frames_sent
+    # the ECU also sends while the target is still preparing (JIT, trim) and after it stopped:
+    # those frames are drained at the start or never; what counts is that hardly any is refused
+    assert sent >= 0.9 * DURATION_S / 5e-3
+    assert rx["accepted"] > 0.9 * min(sent, rx["received"])
+    assert rx["accepted"] >= 0.9 * DURATION_S / 5e-3
+    assert rx["stale_counter"] + rx["bad_length"] + rx["decode_error"] <= 2
+    # a timeout is counted only across a stall of the target itself (>= 15 ms without a tick is
+    # >= 30 missed releases, always a real-time violation) - see test_rt_receiver_semantics.py
+    violations = report["counters"]["rt_violations"] + report["startup"]["counters"]["rt_violations"]
+    mid = [(e, x) for e, x in fail_safe_episodes(report) if e["t_s"] >= 0.02]
+    assert report["can"]["command_timeouts"] <= violations + len(mid)
+    # no fail-safe, except (a) at the first tick: the target opens its bus after prepare(), so
+    # it may tick before the ECU's first command, and leaves fail-safe within a few ms; (b) on
+    # a loaded host the OS can hold the ECU's SCHED_OTHER thread off for > 15 ms (the ECU really
+    # was silent, so fail-safe is right) - rare and short, and never without such a cause
+    for entry, exit_ in fail_safe_episodes(report):
+        assert exit_ is not None, entry
+        if entry["t_s"] < 0.02:
+            assert exit_["t_s"] < 0.02
+        else:
+            assert explained_fail_safe(report, entry, ecu.bus.sent_ns), entry
+            assert exit_["t_s"] - entry["t_s"] < 0.1
+    assert len(mid) <= 2, mid
+    assert report["can"]["fail_safe_entries"] == len(fail_safe_episodes(report))
+    log = tipin_run["log"]
+    assert np.mean(log["fail_safe"][log["time_s"] > 0.02]) < 0.05
+
+
+@pytest.mark.parametrize(("frame", "period_s"), [("HIL_Engine1", 5e-3), ("HIL_Engine2", 10e-3),
+                                                 ("HIL_Status", 0.1)])
+def test_sensor_frames_at_dbc_periods(tipin_run: dict[str, Any], frame: str, period_s: float) -> None:
+    db = load_dbc()
+    assert db.get_message_by_name(frame).cycle_time == round(period_s * 1000)
+    tx = tipin_run["report"]["can"]["tx"][frame]
+    expected = DURATION_S / period_s
+    # within a few % plus one frame: a host stall skips due times (counted as skipped, not sent)
+    assert tx["sent"] == pytest.approx(expected, rel=0.05, abs=1)
+    assert tx["sent"] + tx["skipped"] == pytest.approx(expected, abs=1)
+    assert tx["buffer_full"] + tx["can_error"] + tx["os_error"] == 0
+
+
+def test_engine_speed_plausible(tipin_run: dict[str, Any]) -> None:
+    log = tipin_run["log"]
+    t, rpm = log["time_s"], log["speed_rpm"]
+    # model time = wall time, less the steps a real-time violation (> 4 missed releases) lost
+    c, c0 = tipin_run["report"]["counters"], tipin_run["report"]["startup"]["counters"]
+    lost_s = (c["model_steps_lost"] + c0["model_steps_lost"]) * PERIOD_S
+    assert t[-1] == pytest.approx(DURATION_S - lost_s, abs=0.01)
+    # the paper's free-revving engine: ~2500 rpm at 5 deg, ~6400 rpm at the end of the 20 deg plateau
+    assert np.all((rpm > 1500.0) & (rpm < 7000.0))
+    # the paper's tip-in: faster during the 20 deg plateau than at 5 deg before it
+    before = rpm[(t > 0.8) & (t < 1.0)].mean()
+    plateau = rpm[(t > 1.8) & (t < 2.0)].mean()
+    assert plateau > before + 300.0
+    # what the ECU measured (decoded counts) follows the plant within the 0.25 rpm LSB + lag
+    meas = log["meas_speed_rpm"][t > 0.1]
+    assert np.nanmax(np.abs(meas - rpm[t > 0.1])) < 0.05 * rpm.max()
+
+
+def test_realtime_matches_lockstep(tipin_run: dict[str, Any]) -> None:
+    """Engine speed of the real-time run within 2 % (RMS) of the lockstep run at matching times.
+
+    Both runs have the same plant, step, sensors, codec and ECU; they differ only in when the
+    ECU's command reaches the plant. In lockstep the ECU steps exactly at t = 5 ms * n on frames
+    sampled at that instant and its command applies at once; in real time the ECU thread runs at
+    its own phase, so it sees sensor frames up to 5 ms old and its command lands up to a tick
+    later (plus thread wake-up; catch-up ticks after a host stall reuse one command). Over the run
+    that is a fraction of a percent of speed (measured: RMS 0.5 %), hence the 2 % RMS bound.
+
+    The maximum is looser (5 %, measured 2.9 %) for a physical reason: at the tip-in (t = 1.0 s)
+    both runs go lean enough to misfire for ~20 ms; whether the last misfire window closes one
+    record sample (1 ms) earlier or later depends on those few ms of command latency, and a
+    missing 150 N m torque sample at ~10 rpm/ms acceleration shifts the speed by ~40 rpm (1.5 %)
+    until the free-revving engine converges again. A wrong plant, fuel or timing path gives 5-30 %.
+    The first 0.1 s are excluded: the start transient of the command path (the first command
+    arrives up to 5 ms after the first tick; fail-safe until then).
+    """
+    log = tipin_run["log"]
+    cfg = tipin_run["cfg"]
+    ref = simulate(cfg, load_scenario("paper_tipin"), ecu="ams", seed=0, duration_s=DURATION_S)
+    t_ref, rpm_ref = ref["time_s"], ref["speed_rpm"]
+    t, rpm = log["time_s"], log["speed_rpm"]
+    keep = t > 0.1
+    ref_at = np.interp(t[keep], t_ref, rpm_ref)
+    rel = (rpm[keep] - ref_at) / ref_at
+    rms = float(np.sqrt(np.mean(rel**2)))
+    worst = float(np.max(np.abs(rel)))
+    print(f"\nreal time vs lockstep: speed RMS rel. error {rms * 100:.3f} %, max {worst * 100:.3f} %")
+    assert rms < 0.02
+    assert worst < 0.05
+    # the end state agrees closely (the engine converges after the transients)
+    assert rel[-1] == pytest.approx(0.0, abs=0.01)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "hil bug: run_target applies ECU_Command frames that were queued on an already open bus "
+    "while prepare() ran (JIT, trim) - the ECU computed them before any sensor frame existed "
+    "(pulse width 0), and the receiver stamps them with the tick time, so they count as fresh"))
+def test_commands_queued_before_the_run_are_not_applied(tmp_path: Path) -> None:
+    """The first ticks must not run on commands older than the command timeout.
+
+    As in ``hil demo`` without vcan0, the ECU thread starts before the target and the target is
+    handed a bus that is already open: the ECU's commands of the whole prepare() (~1 s, 40 s
+    when numba recompiles) wait in its queue. The target drains that backlog 16 frames per tick
+    at the start and applies it: the first ms of the log show the ECU's no-sensor command (0 ms
+    pulse width; a 10 rpm dip after 1 s of backlog, a 10 % speed loss after 40 s).
+    """
+    cfg = rt_config()
+    channel = new_channel("backlog")
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    ecu = EcuThread(channel, cfg).start()
+    try:
+        run_target_in_thread_context(cfg, channel, options(tmp_path, "paper_tipin", 0.3),
+                                     preopen=True)
+    finally:
+        ecu.kill()
+        sys.setswitchinterval(previous)
+    log = read_log(tmp_path / "log.csv")
+    early = log["cmd_pw_ms"][(log["time_s"] > 0.0) & (log["time_s"] < 0.01)]
+    applied = early[~np.isnan(early)]  # NaN: no command yet (fail-safe at the first tick)
+    assert np.all(applied > 1.0), f"pulse widths at t < 10 ms: {early}"
