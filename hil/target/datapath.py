@@ -19,6 +19,7 @@ from hil.config import Config
 from hil.engine import layout as lay
 from hil.engine.kernel import evaluate
 from hil.engine.model import EngineModel, default_inputs
+from hil.engine.packed import pack_params
 from hil.engine.params import params_from_config
 from hil.errors import ModelError
 from hil.io import sensor_kernel as sk
@@ -139,6 +140,9 @@ class DataPath:
         self.receiver = CommandReceiver(self.codec, self.actuators, self.rt.command_timeout_s)
         self.transmitter = SensorTransmitter(self.codec)
         self.compiled = CompiledScenario.from_scenario(scenario)
+        # flat arrays for the per-tick njit call (records cost ~5 us each to pass from Python)
+        self._pf, self._pt, self._pi = pack_params(self.engine.params)
+        self._sp_a = np.array(self.sensors.params, dtype=np.float64)
         self._given = self.compiled.given()
         #: the scenario drives some actuator directly (IAC, EGR, spark, SOI or pulse width)
         self.has_actuator_inputs = bool(self._given[I_IAC_PCT : I_INJECTOR_PW_MS + 1].any())
@@ -267,9 +271,10 @@ class DataPath:
         :raises ModelError: when the plant reports a non-finite state or MAP out of range.
         """
         c = self.compiled
+        st = self.engine.st  # reset() replaces the arrays: read them at every call
         status, self.step_index, self.rec_row = advance(
-            self.engine.st, self.engine.params, self.u, self.y, self.dt_s, n_steps,
-            self.step_index, self.sensors.state, self.sensors.params,
+            st.x, st.hist, self._pf, self._pt, self._pi, self.u, self.y, self.dt_s, n_steps,
+            self.step_index, self.sensors.state, self._sp_a,
             c.t_s, c.values, c.offsets, c.loop_period_s, c.u_slot, self._scen,
             self.rec, self.rec_row, self.rec_every, self.extra,
         )

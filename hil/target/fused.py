@@ -11,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hil.engine.kernel import EngineState
 from hil.engine.kernel import step as engine_step
 from hil.engine.layout import N_Y, STATUS_NONFINITE
-from hil.engine.params import EngineParams
-from hil.io.sensor_kernel import SensorParams, sensor_step
+from hil.engine.packed import state_of, unpack_params
+from hil.io.sensor_kernel import params_from_array, sensor_step
 from hil.scenario_compiled import sample_into
 
 
@@ -39,15 +38,18 @@ def record_row(rec: np.ndarray, row: int, y: np.ndarray, ss: np.ndarray, extra: 
 
 @njit(cache=True)
 def advance(
-    st: EngineState,
-    p: EngineParams,
+    x: np.ndarray,
+    hist: np.ndarray,
+    pf: np.ndarray,
+    pt: np.ndarray,
+    pi: np.ndarray,
     u: np.ndarray,
     y: np.ndarray,
     dt_s: float,
     n_steps: int,
     step_index: int,
     ss: np.ndarray,
-    sp: SensorParams,
+    sp_a: np.ndarray,
     cs_t: np.ndarray,
     cs_v: np.ndarray,
     cs_off: np.ndarray,
@@ -61,6 +63,11 @@ def advance(
 ) -> tuple[int, int, int]:
     """Run ``n_steps`` fixed steps from global step ``step_index``.
 
+    The plant state is ``(x, hist)`` (:class:`~hil.engine.kernel.EngineState`), its parameters
+    the :func:`~hil.engine.packed.pack_params` arrays ``(pf, pt, pi)`` and the sensor parameters
+    the packed array ``sp_a``: flat arrays cross the Python/njit boundary in ~0.2 us each, the
+    records they stand for in ~5 us (the real-time loop calls this every tick).
+
     Each step: the scenario inputs with a direct plant slot (``u_slot >= 0``) are sampled at the
     step's start time ``step_index * dt_s`` into ``u``; the plant steps; the sensor dynamics step;
     every ``rec_every``-th global step a row is recorded (``y``, ``ss``, ``extra``).
@@ -69,6 +76,9 @@ def advance(
     ``STATUS_NONFINITE`` or worse stops early (the failing step is not counted); a stall
     (``STATUS_STALLED``) is reported but the loop goes on at zero speed.
     """
+    st = state_of(x, hist)
+    p = unpack_params(pf, pt, pi)
+    sp = params_from_array(sp_a)
     status = 0
     worst = 0
     n_in = u_slot.shape[0]
