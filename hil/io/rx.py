@@ -14,6 +14,10 @@ Rejection reasons (the deadline report's ``can`` section):
   reference, so a frozen counter stays rejected while one lost frame costs one frame only;
 - ``decode_error``: cantools could not decode it;
 - ``out_of_range``: accepted, but at least one command was clamped to its limit.
+
+Frames the HIL itself sends (a bus that loops frames back, like ``udp_multicast``) are counted as
+``own_echo`` under the pseudo frame ``"unknown"``, not as rejections. Silence is judged *after*
+the drain: a target that stalled while valid commands waited in the queue has not lost its ECU.
 """
 
 from __future__ import annotations
@@ -62,7 +66,9 @@ class CommandReceiver:
         self.counters: dict[str, dict[str, int]] = {
             name: {"received": 0, "accepted": 0, **dict.fromkeys(REASONS, 0)} for name in names
         }
-        self.counters[UNKNOWN] = {"received": 0, "unknown_id": 0}
+        self.counters[UNKNOWN] = {"received": 0, "unknown_id": 0, "own_echo": 0}
+        #: ids of the frames the HIL sends (echoes of them are not the ECU's)
+        self._own_ids = frozenset(f.frame_id for f in codec.tx_frames)
         self._last_counter: dict[int, int | None] = dict.fromkeys(codec.command_frames, None)
         self._timed_out = False
 
@@ -90,7 +96,6 @@ class CommandReceiver:
             as the arrival time of valid frames.
         :return: the number of frames read.
         """
-        self._check_timeout(now_ns)
         n = 0
         while n < max_frames:
             msg = bus.recv(0.0)
@@ -100,6 +105,7 @@ class CommandReceiver:
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
             self._handle(msg, now_ns)
+        self._check_timeout(now_ns)
         return n
 
     def _handle(self, msg: can.Message, now_ns: int) -> None:
@@ -107,7 +113,7 @@ class CommandReceiver:
         if frame is None:
             c = self.counters[UNKNOWN]
             c["received"] += 1
-            c["unknown_id"] += 1
+            c["own_echo" if msg.arbitration_id in self._own_ids else "unknown_id"] += 1
             return
         c = self.counters[frame.name]
         c["received"] += 1
@@ -120,6 +126,8 @@ class CommandReceiver:
             c["decode_error"] += 1
             return
         last = self._last_counter[frame.frame_id]
+        if self.last_valid_ns is not None and now_ns - self.last_valid_ns > self.timeout_ns:
+            last = None  # after a silence any counter restarts the sequence
         self._last_counter[frame.frame_id] = counter
         if last is not None and counter != (last + 1) & 0xF:
             c["stale_counter"] += 1
@@ -136,5 +144,5 @@ class CommandReceiver:
         """Frames rejected so far, all frames and reasons (``out_of_range`` is not a rejection)."""
         return sum(
             v for c in self.counters.values() for k, v in c.items()
-            if k not in ("received", "accepted", "out_of_range")
+            if k not in ("received", "accepted", "out_of_range", "own_echo")
         )

@@ -149,7 +149,7 @@ class DataPath:
         self._scen = np.full(N_INPUTS, np.nan)
         self._counts = np.zeros(sk.N_C, dtype=np.int64)
         self.extra = np.full(N_EXTRA, np.nan)
-        self.extra[E_FAILSAFE] = 0.0
+        self.extra[E_FAILSAFE] = 1.0 if with_ecu else 0.0
         self.rec_every = max(1, round(record_period_s / self.dt_s))
         self.record_period_s = self.rec_every * self.dt_s
         if record_rows is None:
@@ -157,8 +157,11 @@ class DataPath:
         self.rec = np.zeros((record_rows, lay.N_Y + sk.N_S + N_EXTRA))
         self.rec_row = 0
         self.step_index = 0
-        self.fail_safe = False
+        #: the target holds the fail-safe outputs until the first valid command arrives; an
+        #: *entry* is counted only when commands stop after there were some
+        self.fail_safe = with_ecu
         self.fail_safe_entries = 0
+        self._open_loop_applied = False
         self.stalled_at_s: float | None = None
         #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
         self.events: list[dict[str, Any]] = []
@@ -193,6 +196,18 @@ class DataPath:
         self.sensors.reset(self.y)
         self.rec_row = record_row(self.rec, self.rec_row, self.y, self.sensors.state, self.extra)
 
+    def reset_run_state(self) -> None:
+        """Forget everything the I/O did (after a warm-up): events, counters, fail-safe state,
+        the receiver's and transmitter's schedules. The plant state is the caller's business."""
+        self.events.clear()
+        self.fail_safe = self.with_ecu
+        self.fail_safe_entries = 0
+        self.extra[E_FAILSAFE] = 1.0 if self.with_ecu else 0.0
+        self._open_loop_applied = False
+        self.receiver = CommandReceiver(self.codec, self.actuators, self.rt.command_timeout_s)
+        self.transmitter = SensorTransmitter(self.codec)
+        self.actuators.clamped = dict.fromkeys(self.actuators.clamped, 0)
+
     # ---- actuators ----------------------------------------------------------------------------
     def apply_scenario_inputs(self, t_s: float, cmd: Commands | None) -> None:
         """Actuator inputs at ``t_s``: the ECU's command (or the open-loop values when there is
@@ -226,12 +241,15 @@ class DataPath:
         the fail-safe while the ECU is silent, or the open-loop values when there is no ECU."""
         t_s = self.step_index * self.dt_s
         if not self.with_ecu or bus is None:
-            self.apply_scenario_inputs(t_s, None)
+            # open loop: the config's values once, the scenario's actuator inputs when it has any
+            if self.has_actuator_inputs or not self._open_loop_applied:
+                self.apply_scenario_inputs(t_s, None)
+                self._open_loop_applied = True
             return
         rx = self.receiver
         rx.drain(bus, now_ns, self.rt.max_rx_frames_per_tick)
         if rx.latest is None or rx.silent(now_ns):
-            if not self.fail_safe:
+            if not self.fail_safe and rx.latest is not None:
                 self.fail_safe = True
                 self.fail_safe_entries += 1
                 self.extra[E_FAILSAFE] = 1.0
@@ -243,7 +261,10 @@ class DataPath:
         if self.fail_safe:
             self.fail_safe = False
             self.extra[E_FAILSAFE] = 0.0
-            self._event("fail_safe_left", f"fail-safe left at t = {t_s:.4f} s (valid ECU commands again)")
+            if self.fail_safe_entries:
+                self._event("fail_safe_left", f"fail-safe left at t = {t_s:.4f} s (valid ECU commands again)")
+            else:
+                self._event("ecu_online", f"first valid ECU command at t = {t_s:.4f} s")
         cmd = rx.latest
         self.apply_scenario_inputs(t_s, cmd)
         e = self.extra

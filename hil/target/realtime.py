@@ -30,7 +30,7 @@ from hil.rt.report import build_report, plot_histogram, write_report
 from hil.rt.scheduler import LIVE_OVERRUNS, RealTimeLoop, StopFlag, install_stop_handlers
 from hil.rt.settings import RtSettings
 from hil.scenario import Scenario, load_scenario
-from hil.target.datapath import E_FAILSAFE, DataPath
+from hil.target.datapath import DataPath
 from hil.target.recorder import write_log
 
 LOGGER = logging.getLogger(__name__)
@@ -131,6 +131,15 @@ class _Tap:
         return msg
 
 
+def _discard_queued(bus: can.BusABC, max_frames: int = 100_000) -> int:
+    """Drop what queued up during the set-up (JIT, trim): commands computed before any sensor
+    frame existed must not be applied as fresh ones at the first ticks."""
+    n = 0
+    while n < max_frames and bus.recv(0.0) is not None:
+        n += 1
+    return n
+
+
 def prepare(cfg: Config, options: TargetOptions) -> tuple[DataPath, Scenario, float | None]:
     """Build and initialise the data path for a real-time run (not real-time work: JIT, trim)."""
     scenario = load_scenario(options.scenario)
@@ -174,14 +183,7 @@ def _warm_up(dp: DataPath) -> None:
     dp.sensors.state[:] = saved_ss
     dp.rec_row, dp.step_index = saved_row, saved_step
     dp.rec[saved_row:] = 0.0
-    dp.events.clear()
-    dp.fail_safe = False
-    dp.fail_safe_entries = 0
-    dp.extra[E_FAILSAFE] = 0.0
-    # a fresh receiver and transmitter: counters and schedules start with the run
-    dp.receiver = type(dp.receiver)(dp.codec, dp.actuators, dp.rt.command_timeout_s)
-    dp.transmitter = type(dp.transmitter)(dp.codec)
-    dp.actuators.clamped = dict.fromkeys(dp.actuators.clamped, 0)
+    dp.reset_run_state()
 
 
 def run_target(
@@ -230,6 +232,7 @@ def run_target(
         )
     violation: HilError | None = None
     try:
+        _discard_queued(bus)
         loop.run(duration_s=duration_s)
     except HilError as err:  # RealTimeViolation under the stop policy: report, then re-raise
         violation = err
@@ -241,12 +244,8 @@ def run_target(
         if own_bus:
             bus.shutdown()
     assert loop.result is not None
-    report = build_report(
-        loop.result,
-        config_digest=cfg.digest,
-        can=dp.can_counters(),
-        events=loop.events,
-    )
+    # the loop's events (fail-safe, stall, violations) are in loop.result already
+    report = build_report(loop.result, config_digest=cfg.digest, can=dp.can_counters())
     report["run"]["scenario"] = str(scenario.source or options.scenario)
     report["run"]["model_time_s"] = dp.step_index * dp.dt_s
     report["run"]["engine_stalled_at_s"] = dp.stalled_at_s

@@ -70,7 +70,7 @@ def test_rejections_by_reason(buses: Any, codec: Codec, receiver: CommandReceive
     ecu.send(codec.encode_command(CMD._replace(spark_adv_deg=70.0), 5))  # > 50 deg: clamped
     assert receiver.drain(hil, 2 * MS, max_frames=32) == 8
     c = receiver.counters["ECU_Command"]
-    assert receiver.counters["unknown"] == {"received": 1, "unknown_id": 1}
+    assert receiver.counters["unknown"] == {"received": 1, "unknown_id": 1, "own_echo": 0}
     assert c == {"received": 7, "accepted": 4, "unknown_id": 0, "bad_length": 1,
                  "stale_counter": 2, "decode_error": 0, "out_of_range": 1}
     assert receiver.latest is not None and receiver.latest.spark_adv_deg == 50.0
@@ -84,6 +84,7 @@ def test_counter_resynchronises_after_a_timeout(
     ecu, hil = buses
     send_commands(ecu, codec, [3])
     receiver.drain(hil, 0)
+    receiver.drain(hil, 20 * MS)  # nothing for 20 ms > 15 ms: a timeout
     send_commands(ecu, codec, [9])  # after 50 ms of silence: accepted whatever its counter
     receiver.drain(hil, 50 * MS)
     c = receiver.counters["ECU_Command"]
@@ -91,6 +92,32 @@ def test_counter_resynchronises_after_a_timeout(
     send_commands(ecu, codec, [9])  # a frozen counter is stale
     receiver.drain(hil, 51 * MS)
     assert c["stale_counter"] == 1
+
+
+def test_a_stalled_target_with_commands_waiting_is_no_timeout(
+    buses: Any, codec: Codec, receiver: CommandReceiver
+) -> None:
+    """Silence is judged after the drain: a target that did not tick for 40 ms while the ECU's
+    frames queued up has not lost its ECU (and the late frames are accepted)."""
+    ecu, hil = buses
+    send_commands(ecu, codec, [3])
+    receiver.drain(hil, 0)
+    send_commands(ecu, codec, [4])
+    receiver.drain(hil, 40 * MS)
+    assert receiver.timeouts == 0 and not receiver.silent(40 * MS)
+    assert receiver.counters["ECU_Command"]["accepted"] == 2
+
+
+def test_own_frames_echoed_back_are_counted_apart(
+    buses: Any, codec: Codec, receiver: CommandReceiver
+) -> None:
+    """udp_multicast loops the HIL's own frames back: they are not the ECU's, nor rejections."""
+    ecu, hil = buses
+    for frame in codec.tx_frames:
+        ecu.send(can.Message(arbitration_id=frame.frame_id, data=bytes(8), is_extended_id=False))
+    receiver.drain(hil, 0)
+    assert receiver.counters["unknown"]["own_echo"] == len(codec.tx_frames)
+    assert receiver.rejected_total() == 0
 
 
 def test_a_flood_is_bounded_per_call(buses: Any, codec: Codec, receiver: CommandReceiver) -> None:

@@ -112,7 +112,7 @@ def test_every_reason_counted(bad_frames_run: dict[str, Any]) -> None:
     assert cmd["out_of_range"] == N_EACH
     assert cmd["accepted"] == N_VALID  # clamped commands are accepted
     assert cmd["received"] == N_VALID + 2 * N_EACH
-    assert rx["unknown"] == {"received": N_EACH, "unknown_id": N_EACH}
+    assert rx["unknown"] == {"received": N_EACH, "unknown_id": N_EACH, "own_echo": 0}
 
 
 def test_out_of_range_clamped_and_counted(bad_frames_run: dict[str, Any]) -> None:

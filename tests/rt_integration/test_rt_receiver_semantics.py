@@ -40,10 +40,6 @@ def setup() -> Iterator[tuple[Codec, CommandReceiver, can.BusABC, can.BusABC]]:
         yield codec, rx, target, ecu
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "hil bug: CommandReceiver.drain checks the timeout before reading the queue, so a stall of "
-    "the target itself (no tick for > command_timeout_s) counts a command timeout although a "
-    "valid command is waiting; fail_safe_entries stays 0 and the counters disagree"))
 def test_target_stall_with_commands_waiting_is_no_timeout(
         setup: tuple[Codec, CommandReceiver, can.BusABC, can.BusABC]) -> None:
     codec, rx, target, ecu = setup
@@ -73,9 +69,6 @@ def test_a_real_silence_is_one_timeout(
     assert rx.timeouts == 1
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "hil gap: frames with the ids the HIL itself sends (echoed back by udp_multicast's loopback) "
-    "are counted as unknown-id rejections (930 in a 3 s run) and reach HIL_Status.RejectedFrames"))
 def test_own_frames_echoed_back_are_not_rejections(
         setup: tuple[Codec, CommandReceiver, can.BusABC, can.BusABC]) -> None:
     codec, rx, target, ecu = setup

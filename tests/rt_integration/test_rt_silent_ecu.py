@@ -181,9 +181,6 @@ def test_deadlines_held_through_the_silence(silent_run: dict[str, Any]) -> None:
     assert report["run"]["stop_reason"] == "duration"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "hil bug: run_target passes events=loop.events to build_report, which already merges "
-    "loop.result.events (the same list, copied) - every event is in the report twice"))
 def test_each_event_reported_once(silent_run: dict[str, Any]) -> None:
     report = silent_run["report"]
     assert len(report["events"]) == len(unique_events(report)), report["events"]
