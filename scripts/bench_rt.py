@@ -8,8 +8,10 @@ Runs, one after the other and with the same period and privileges:
    for p50/p99/p99.9;
 2. :class:`hil.rt.scheduler.RealTimeLoop` with a synthetic ~40 us work (busy phases of
    rx 10 / model 2 / encode 15 / tx 12 / record 1 us, the per-tick budget of realtime.md 0.7);
-3. ``hil run --duration S --report FILE`` on a python-can virtual bus, open loop, when the target
-   exists (``hil.target.realtime``).
+3. ``hil run --duration S --report FILE`` with the reference ECU on the bus as its own process
+   (``hil ecu``): on SocketCAN ``vcan0`` when there is one, else over python-can's
+   ``udp_multicast`` inside a private network namespace (``unshare -n``; never outside one), else
+   open loop on python-can's in-process virtual bus (labelled so in the table).
 
 and prints wake-up latency p50/p99/p99.9/max of each, the ratio of the p99s, TET p99 and the
 overrun counts. Usage::
@@ -160,16 +162,37 @@ def hil_run_available() -> bool:
 
 
 def run_hil(duration_s: float, report_path: Path) -> dict[str, Any] | None:
-    """``hil run`` open loop on a virtual bus; its report, or None when it failed."""
-    cmd = [sys.executable, "-m", "hil", "run", "-i", "virtual", "-c", "hil_bench", "--open-loop",
-           "--loop", "--duration", str(duration_s), "--report", str(report_path)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=ROOT,
-                          timeout=duration_s * 3 + 120)
+    """``hil run`` with ``hil ecu`` beside it (see the module docstring); its report, or None."""
+    from hil.io.bus import vcan_available
+    from hil.testing.netns import GROUP, netns_unavailable_reason, run_in_netns
+
+    ecu_s = duration_s + 60.0  # the ECU outlives the target's set-up and run
+    run = [sys.executable, "-m", "hil", "run", "--scenario", "paper_tipin", "--loop",
+           "--duration", str(duration_s), "--report", str(report_path)]
+    ecu = [sys.executable, "-m", "hil", "ecu", "--duration", str(ecu_s)]
+    env = {**os.environ, "NUMBA_CACHE_DIR": os.environ["NUMBA_CACHE_DIR"]}
+    if vcan_available():
+        where = "ECU process, socketcan vcan0"
+        script = (f"{' '.join(ecu)} -i socketcan -c vcan0 > ecu.out 2>&1 & ECU=$!\n"
+                  f"{' '.join(run)} -i socketcan -c vcan0; kill $ECU || true\n")
+        proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True, cwd=ROOT,
+                              env=env, check=False, timeout=duration_s * 3 + 180)
+    elif netns_unavailable_reason() is None:
+        where = "ECU process, udp_multicast in a private netns"
+        bus = f"-i udp_multicast -c {GROUP}"
+        script = (f"{' '.join(ecu)} {bus} > ecu.out 2>&1 & ECU=$!\n"
+                  f"{' '.join(run)} {bus}; kill $ECU || true\n")
+        proc = run_in_netns(script, cwd=ROOT, env=env, timeout_s=duration_s * 3 + 180)
+    else:
+        where = "open loop, virtual bus (no vcan0, no network namespace)"
+        cmd = [*run, "-i", "virtual", "-c", "hil_bench", "--open-loop"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=ROOT,
+                              env=env, timeout=duration_s * 3 + 120)
     if proc.returncode not in (0, 1) or not report_path.exists():
-        print(f"`{' '.join(cmd[1:])}` failed (rc {proc.returncode}): {proc.stderr[-400:]}")
+        print(f"hil run ({where}) failed (rc {proc.returncode}): {proc.stderr[-600:]}")
         return None
     data: dict[str, Any] = json.loads(report_path.read_text())
-    data.setdefault("run", {})["bench_command"] = " ".join(cmd)
+    data.setdefault("run", {})["bench_setup"] = where
     return data
 
 
@@ -256,6 +279,16 @@ def main(argv: list[str] | None = None) -> int:
                 hrep = run_hil(args.duration, Path(tmp) / f"hil_{rnd}.json")
                 if hrep is not None:
                     h_row = row_of_report(f"hil run #{rnd}", hrep)
+                    h_row["setup"] = hrep["run"].get("bench_setup")
+                    h_row["summary"] = render_summary(hrep).splitlines()[0]
+                    executed = max(1, int(hrep["run"]["ticks_executed"]))
+                    h_row["overrun_pct"] = 100.0 * hrep["counters"]["overrun_count"] / executed
+                    rx = hrep.get("can", {}).get("rx", {}).get("ECU_Command", {})
+                    h_row["ecu_commands_accepted"] = rx.get("accepted")
+                    h_row["fail_safe_entries"] = hrep.get("can", {}).get("fail_safe_entries")
+                    print(f"hil run #{rnd} ({h_row['setup']}): overruns {h_row['overrun_pct']:.3f} % "
+                          f"of ticks, ECU commands accepted {h_row['ecu_commands_accepted']}, "
+                          f"fail-safe entries {h_row['fail_safe_entries']}")
                     rows.append(h_row)
                     out["runs"].append(h_row)
             elif not args.no_hil and rnd == 0:
@@ -267,6 +300,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{r['name']}: {r['summary']}")
     ct_p99 = [r["p99"] for r in rows if r["name"].startswith("cyclictest") and r["p99"] is not None]
     lp_p99 = [r["p99"] for r in rows if r["name"].startswith("RealTimeLoop") and r["p99"] is not None]
+    hil_p99 = [r["p99"] for r in rows if r["name"].startswith("hil run") and r["p99"] is not None]
+    if ct_p99 and hil_p99:
+        hratio = float(np.median(hil_p99)) / max(float(np.median(ct_p99)), 1e-3)
+        out["ratio_p99_hil_run_over_cyclictest"] = hratio
+        print(f"wake-up latency p99 ratio hil run / cyclictest (medians over rounds): {hratio:.3f}")
     if ct_p99 and lp_p99:
         ratio = float(np.median(lp_p99)) / max(float(np.median(ct_p99)), 1e-3)
         out["ratio_p99_loop_over_cyclictest"] = ratio

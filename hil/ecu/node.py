@@ -24,8 +24,8 @@ import can
 import cantools
 from cantools.database.can import Database, Message, Signal
 
+from hil.canpack import FramePacker
 from hil.ecu.calibration import EcuCalibration
-from hil.ecu.codec import FramePacker
 from hil.ecu.controller import ReferenceEcu
 from hil.ecu.signals import EcuInputs, EcuOutputs
 from hil.errors import DbcError

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Final, cast
+from typing import Any, Final
 
 import can
 import cantools
@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 from cantools.database.can import Database, Message
 
+from hil.canpack import FramePacker
 from hil.errors import DecodeError, EncodeError
 from hil.io.actuators import Commands
 from hil.io.contract import COMMAND_SIGNALS, ECU, HIL, check_resolution, counter_signal
@@ -51,8 +52,12 @@ class TxFrame:
     #: (signal name, index into the raw values, largest raw value) per sensor signal
     signals: tuple[tuple[str, int, int], ...]
     counter: str | None
-    #: the data dict handed to cantools, reused: every signal of the frame has a key
-    data: dict[str, int] = field(default_factory=dict)
+    #: packs the raw values of every signal of the frame (DBC order) without cantools in the loop
+    packer: FramePacker | None = None
+    #: the raw values, one per signal in DBC order (reused, rewritten by every encode)
+    raw: list[int] = field(default_factory=list)
+    #: signal name -> index into ``raw``
+    slot: dict[str, int] = field(default_factory=dict)
     counter_value: int = 0
 
 
@@ -66,6 +71,10 @@ class RxFrame:
     period_ns: int
     dbc: Message
     counter: str
+    #: unpacks the :class:`Commands` signals (field order), then the alive counter
+    packer: FramePacker
+    #: the decoded values, reused by every decode
+    values: list[float]
 
 
 def _tx_frame(message: Message, signals: tuple[tuple[str, int, int], ...]) -> TxFrame:
@@ -84,7 +93,9 @@ def _tx_frame(message: Message, signals: tuple[tuple[str, int, int], ...]) -> Tx
         dbc=message,
         signals=signals,
         counter=counter.name if counter else None,
-        data={sig.name: 0 for sig in message.signals},
+        packer=FramePacker(message, [sig.name for sig in message.signals]),
+        raw=[0] * len(message.signals),
+        slot={sig.name: i for i, sig in enumerate(message.signals)},
     )
 
 
@@ -120,9 +131,11 @@ class Codec:
             ):
                 cnt = counter_signal(message)
                 assert cnt is not None  # load_dbc checked every command frame has one
+                names = [sig for _, sig in COMMAND_SIGNALS] + [cnt.name]
                 commands[message.frame_id] = RxFrame(
                     message.name, message.frame_id, message.length,
                     int(message.cycle_time or 0) * NS_PER_MS, message, cnt.name,
+                    FramePacker(message, names), [0.0] * len(names),
                 )
         assert status is not None  # the contract requires TickCount in a HIL frame
         #: the HIL status frame
@@ -146,14 +159,10 @@ class Codec:
 
     def _encode(self, frame: TxFrame) -> can.Message:
         if frame.counter is not None:
-            frame.data[frame.counter] = frame.counter_value
+            frame.raw[frame.slot[frame.counter]] = frame.counter_value
             frame.counter_value = (frame.counter_value + 1) & 0xF
-        try:
-            payload = frame.dbc.encode(frame.data, scaling=False, strict=False)
-        except _CANTOOLS_ERRORS as err:
-            raise EncodeError(f"cannot encode frame {frame.name} (0x{frame.frame_id:03x}): "
-                              f"{err!r} from raw values {frame.data}") from err
-        frame.message.data[:] = payload
+        assert frame.packer is not None
+        frame.packer.encode_raw_into(frame.raw, frame.message.data)
         return frame.message
 
     def encode_sensor_frame(self, index: int, counts: npt.NDArray[np.int64]) -> can.Message:
@@ -166,11 +175,11 @@ class Codec:
         :raises EncodeError: re-raised from cantools.
         """
         frame = self.sensor_frames[index]
-        values = counts.tolist()  # python ints: cantools is 2x slower on numpy scalars
-        data = frame.data
+        values = counts.tolist()  # python ints: numpy scalars are slower in int arithmetic
+        raw, slot = frame.raw, frame.slot
         for name, i, hi in frame.signals:
             v = values[i]
-            data[name] = hi if v > hi else v
+            raw[slot[name]] = hi if v > hi else (v if v > 0 else 0)
         return self._encode(frame)
 
     def encode_status(
@@ -181,12 +190,12 @@ class Codec:
         :raises EncodeError: re-raised from cantools.
         """
         frame, top = self.status_frame, self._status_max
-        data = frame.data
-        data["TickCount"] = int(tick_count) & top["TickCount"]
-        data["OverrunCount"] = min(int(overrun_count), top["OverrunCount"])
-        data["FailSafeActive"] = 1 if fail_safe else 0
-        data["EngineStalled"] = 1 if stalled else 0
-        data["RejectedFrames"] = min(int(rejected), top["RejectedFrames"])
+        raw, slot = frame.raw, frame.slot
+        raw[slot["TickCount"]] = int(tick_count) & top["TickCount"]
+        raw[slot["OverrunCount"]] = min(int(overrun_count), top["OverrunCount"])
+        raw[slot["FailSafeActive"]] = 1 if fail_safe else 0
+        raw[slot["EngineStalled"]] = 1 if stalled else 0
+        raw[slot["RejectedFrames"]] = min(int(rejected), top["RejectedFrames"])
         return self._encode(frame)
 
     def decode_command_counter(self, msg: can.Message) -> tuple[Commands, int]:
@@ -202,16 +211,11 @@ class Codec:
                 f"command frame {frame.name} (0x{frame.frame_id:03x}): expected "
                 f"{frame.length} data bytes, got {len(msg.data)} (DLC {msg.dlc})"
             )
-        try:
-            d = cast(
-                Mapping[str, float],
-                frame.dbc.decode(bytes(msg.data), decode_choices=False, scaling=True),
-            )
-        except _CANTOOLS_ERRORS as err:
+        out = frame.values
+        if not frame.packer.decode_into(msg.data, out):
             raise DecodeError(f"cannot decode command frame {frame.name} "
-                              f"(0x{frame.frame_id:03x}) {bytes(msg.data).hex()}: {err}") from err
-        cmd = Commands(*(float(d[sig]) for _, sig in COMMAND_SIGNALS))
-        return cmd, int(d[frame.counter])
+                              f"(0x{frame.frame_id:03x}) {bytes(msg.data).hex()}: too short")
+        return Commands(out[0], out[1], out[2], out[3], out[4]), int(out[5])
 
     def decode_command(self, msg: can.Message) -> Commands:
         """Decode a command frame into :class:`Commands`.

@@ -6,6 +6,10 @@ missed sends are skipped and counted, never replayed: a burst of stale frames is
 than one missing frame (realtime.md section 4). :meth:`SensorTransmitter.send` never raises: a
 full transmit buffer, bus-off or an interface that went down is counted per frame and the frame
 goes out again at its next due time.
+
+Every other frame (in DBC order) is offset by half the shortest period: HIL_Engine1 goes out at
+0, 5, 10 ms, HIL_Engine2 at 2.5, 12.5 ms, so no tick encodes and sends more than one sensor frame
+and the worst-case tick stays short (an AUTOSAR COM-style transmission offset).
 """
 
 from __future__ import annotations
@@ -28,6 +32,9 @@ class SensorTransmitter:
         self.send_timeout_s = send_timeout_s
         frames = codec.tx_frames
         self.period_ns: list[int] = [f.period_ns for f in frames]
+        stagger_ns = min(self.period_ns) // 2
+        #: transmission offset of each frame from the start, ns (alternately 0 and half a period)
+        self.offset_ns: list[int] = [(i % 2) * stagger_ns for i in range(len(frames))]
         self._next_due_ns: list[int] | None = None
         self._due: list[int] = []
         #: per frame name: sent, due, skipped (missed due times) and send errors by kind
@@ -40,9 +47,9 @@ class SensorTransmitter:
         self._index = {f.frame_id: i for i, f in enumerate(frames)}
 
     def start(self, now_ns: int) -> None:
-        """Make every frame due at ``now_ns`` and then every period (the first call of
-        :meth:`due` does this itself)."""
-        self._next_due_ns = [now_ns] * len(self.period_ns)
+        """Make every frame due at ``now_ns`` plus its offset and then every period (the first
+        call of :meth:`due` does this itself)."""
+        self._next_due_ns = [now_ns + off for off in self.offset_ns]
 
     def due(self, now_ns: int) -> list[int]:
         """Indices into ``codec.tx_frames`` of the frames due at ``now_ns``, in DBC order.

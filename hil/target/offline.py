@@ -100,8 +100,9 @@ def _run_lockstep(dp: DataPath, n_total: int, fuel_mode: str) -> None:
     cal = calibration_from_config(with_fuel_mode(dp.cfg.tree, fuel_mode))
     node = EcuNode(load_ecu_dbc(), cal)
     ecu_every = max(1, round(cal.period_s / dp.dt_s))
-    periods = [max(1, round(p / dp.dt_ns)) for p in dp.transmitter.period_ns]
-    io_every = math.gcd(ecu_every, *periods)
+    tx = dp.transmitter
+    periods = [max(1, round(p / dp.dt_ns)) for p in (*tx.period_ns, *tx.offset_ns) if p > 0]
+    io_every = math.gcd(ecu_every, *periods)  # every event of the ECU and the frames is a chunk end
     channel = f"hil-lockstep-{uuid.uuid4().hex}"
     hil_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     ecu_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hil.ecu.codec import FramePacker
+from hil.canpack import FramePacker
 from hil.errors import DbcError
 
 COMMAND = ["InjectorPulseWidth", "SparkAdvance", "SoiToIvc", "EgrValveCmd", "IacValveCmd",

@@ -137,8 +137,10 @@ def test_transmit_schedule_on_a_fake_clock(codec: Codec) -> None:
         for i in tx.due(now):
             due_at[i].append(now - t0)
     assert due_at[0] == list(range(0, 1_000_000_001, 5 * MS))  # HIL_Engine1 every 5 ms
-    assert due_at[1] == list(range(0, 1_000_000_001, 10 * MS))
+    # HIL_Engine2 offset by half the shortest period: never in the same tick as HIL_Engine1
+    assert due_at[1] == list(range(2_500_000, 1_000_000_001, 10 * MS))
     assert due_at[2] == list(range(0, 1_000_000_001, 100 * MS))
+    assert not set(due_at[0]) & set(due_at[1])
     assert tx.counters["HIL_Engine1"]["due"] == 201
     assert tx.counters["HIL_Engine1"]["skipped"] == 0
 
@@ -146,13 +148,15 @@ def test_transmit_schedule_on_a_fake_clock(codec: Codec) -> None:
 def test_a_gap_skips_missed_sends_without_a_burst_or_drift(codec: Codec) -> None:
     tx = SensorTransmitter(codec)
     tx.start(0)
-    assert tx.due(0) == [0, 1, 2]
+    assert tx.due(0) == [0, 2]  # HIL_Engine2 is offset to 2.5 ms
+    assert tx.due(2_500_000) == [1]
     assert tx.due(23 * MS) == [0, 1]  # one send each, not a burst
     assert tx.counters["HIL_Engine1"]["skipped"] == 3  # 5, 10, 15 ms passed unserved
-    assert tx.counters["HIL_Engine2"]["skipped"] == 1  # 10 ms
+    assert tx.counters["HIL_Engine2"]["skipped"] == 1  # 12.5 ms
     assert tx.due(24_500_000) == []
     assert tx.due(25 * MS) == [0]  # back on the absolute grid: 25 ms, not 28
-    assert tx.due(30 * MS) == [0, 1]
+    assert tx.due(30 * MS) == [0]
+    assert tx.due(32_500_000) == [1]
 
 
 class FailingBus(can.BusABC):
@@ -195,7 +199,7 @@ def test_sensor_frames_reach_the_ecu(buses: Any, codec: Codec, db: Any) -> None:
     tx = SensorTransmitter(codec)
     counts = np.zeros(sk.N_C, dtype=np.int64)
     counts[sk.C_SPEED] = 10065
-    for k in range(21):  # 10 ms
+    for k in range(26):  # 12.5 ms
         for i in tx.due(k * 500_000):
             if i < len(codec.sensor_frames):
                 tx.send(hil, codec.encode_sensor_frame(i, counts))
@@ -204,7 +208,7 @@ def test_sensor_frames_reach_the_ecu(buses: Any, codec: Codec, db: Any) -> None:
     got = []
     while (m := ecu.recv(0.0)) is not None:
         got.append((m.arbitration_id, db.decode_message(m.arbitration_id, m.data)))
-    assert [i for i, _ in got] == [0x100, 0x101, 0x110, 0x100, 0x100, 0x101]
+    assert [i for i, _ in got] == [0x100, 0x110, 0x101, 0x100, 0x100, 0x101]
     assert [d["Engine1Counter"] for i, d in got if i == 0x100] == [0, 1, 2]
     assert all(d["EngineSpeed"] == 2516.25 for i, d in got if i == 0x100)
     assert tx.counters["HIL_Engine1"]["sent"] == 3

@@ -14,7 +14,7 @@ import can
 import numpy as np
 import pytest
 
-from . import netns
+from hil.testing import netns
 from .conftest import ENV, PYTHON, RING_OVERRIDE, cantools_decode, events_of, figures, read_log
 
 pytestmark = [

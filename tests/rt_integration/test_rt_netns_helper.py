@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from . import netns
+from hil.testing import netns
 
 
 def test_guard_refuses_the_host_namespace(tmp_path: Path) -> None:

@@ -1,8 +1,9 @@
-"""Fast little-endian frame packing for the ECU's few frames, built once from the cantools model.
+"""Fast little-endian frame packing, built once from the cantools model, for both nodes.
 
 ``cantools`` encodes or decodes one of our frames in 2-5 us (it builds dicts and runs bitstruct).
-The ECU needs five signals out of HIL_Engine1, five out of HIL_Engine2 and five into
-ECU_Command every step, so :class:`FramePacker` precomputes, per signal, the bit shift, mask and
+The HIL target packs its sensor frames and unpacks the ECU's command in every 0.5 ms tick, and the
+ECU packs and unpacks five signals per frame every step, so :class:`FramePacker` precomputes, per
+signal, the bit shift, mask and
 the cantools conversion, and then works on one Python ``int`` (``int.from_bytes`` /
 ``int.to_bytes``). Decoding applies ``raw * scale + offset`` and encoding
 ``round((value - offset)/scale)``, as cantools' linear conversions do, so the bytes and values are
@@ -89,3 +90,13 @@ class FramePacker:
         for shift, mask, _sign, scale, offset, position in self._slots:
             raw |= (round((values[position] - offset) / scale) & mask) << shift
         return bytearray(raw.to_bytes(self.length, "little"))
+
+    def encode_raw_into(self, raws: Sequence[int], out: bytearray) -> None:
+        """Pack raw (unscaled) integer values into ``out`` in place (the HIL's ADC counts).
+
+        The caller keeps each raw value within its signal's bit length (larger ones wrap).
+        """
+        raw = 0
+        for shift, mask, _sign, _scale, _offset, position in self._slots:
+            raw |= (raws[position] & mask) << shift
+        out[:] = raw.to_bytes(self.length, "little")
