@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from hil.testing import netns
+
 from .conftest import ENV, PYTHON, RING_OVERRIDE, cantools_decode, events_of, figures, read_log
 
 pytestmark = [
