@@ -29,7 +29,7 @@ SAMPLE_BAD_TIME = 1  # t_s was not finite; out holds NaN
 
 
 @njit(cache=True)
-def _interp_span(t_s: np.ndarray, values: np.ndarray, lo: int, hi: int, x: float) -> float:
+def interp_span(t_s: np.ndarray, values: np.ndarray, lo: int, hi: int, x: float) -> float:
     """np.interp on t_s[lo:hi] without slicing: hold outside, right-continuous at jumps."""
     if x <= t_s[lo]:
         # at a jump placed on the first time the later value holds (as np.interp does)
@@ -99,7 +99,7 @@ def sample_into(
         if hi <= lo:
             out[i] = np.nan
         else:
-            out[i] = _interp_span(cs_t, cs_v, lo, hi, x)
+            out[i] = interp_span(cs_t, cs_v, lo, hi, x)
     return SAMPLE_OK
 
 

@@ -144,6 +144,12 @@ class DataPath:
         self._pf, self._pt, self._pi = pack_params(self.engine.params)
         self._sp_a = np.array(self.sensors.params, dtype=np.float64)
         self._given = self.compiled.given()
+        #: the scenario inputs the fused loop writes into u every step (given, with a plant slot)
+        self._active = np.array(
+            [j for j, slot in enumerate(self.compiled.u_slot) if slot >= 0 and self._given[j]],
+            dtype=np.int64,
+        )
+        self._cursor = np.zeros(self._active.size, dtype=np.int64)
         #: the scenario drives some actuator directly (IAC, EGR, spark, SOI or pulse width)
         self.has_actuator_inputs = bool(self._given[I_IAC_PCT : I_INJECTOR_PW_MS + 1].any())
         self._scen = np.full(N_INPUTS, np.nan)
@@ -296,7 +302,7 @@ class DataPath:
         status, self.step_index, self.rec_row = advance(
             st.x, st.hist, self._pf, self._pt, self._pi, self.u, self.y, self.dt_s, n_steps,
             self.step_index, self.sensors.state, self._sp_a,
-            c.t_s, c.values, c.offsets, c.loop_period_s, c.u_slot, self._scen,
+            c.t_s, c.values, c.offsets, c.loop_period_s, c.u_slot, self._active, self._cursor,
             self.rec, self.rec_row, self.rec_every, self.extra,
         )
         if status >= lay.STATUS_NONFINITE:

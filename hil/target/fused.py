@@ -15,7 +15,7 @@ from hil.engine.kernel import step as engine_step
 from hil.engine.layout import N_Y, STATUS_NONFINITE
 from hil.engine.packed import state_of, unpack_params
 from hil.io.sensor_kernel import params_from_array, sensor_step
-from hil.scenario_compiled import sample_into
+from hil.scenario_compiled import interp_span
 
 
 @njit(cache=True)
@@ -37,6 +37,45 @@ def record_row(rec: np.ndarray, row: int, y: np.ndarray, ss: np.ndarray, extra: 
 
 
 @njit(cache=True)
+def sample_active(
+    cs_t: np.ndarray,
+    cs_v: np.ndarray,
+    cs_off: np.ndarray,
+    t_s: float,
+    loop_period_s: float,
+    active: np.ndarray,
+    u_slot: np.ndarray,
+    cursor: np.ndarray,
+    u: np.ndarray,
+) -> None:
+    """Write the scenario inputs ``active`` (given, with a plant slot) at ``t_s`` into ``u``.
+
+    The same interpolation as :func:`hil.scenario_compiled.sample_into` (linear, held beyond the
+    ends, the later value at a repeated time), but with a cursor per input: time only moves
+    forward between calls (or wraps when the scenario loops), so finding the segment costs a
+    comparison or two instead of a binary search.
+    """
+    x = t_s
+    if loop_period_s > 0.0:
+        x = t_s - np.floor(t_s / loop_period_s) * loop_period_s
+    for k in range(active.shape[0]):
+        j = active[k]
+        lo = cs_off[j]
+        hi = cs_off[j + 1]
+        if x <= cs_t[lo] or x >= cs_t[hi - 1]:
+            # held beyond the ends (and right-continuous at a jump on the first time)
+            u[u_slot[j]] = interp_span(cs_t, cs_v, lo, hi, x)
+            continue
+        i = cursor[k]
+        if i < lo or i > hi - 2 or cs_t[i] > x:
+            i = lo  # first call, or the scenario wrapped around
+        while cs_t[i + 1] <= x:  # the last i with cs_t[i] <= x < cs_t[i + 1]
+            i += 1
+        cursor[k] = i
+        u[u_slot[j]] = cs_v[i] + (cs_v[i + 1] - cs_v[i]) * (x - cs_t[i]) / (cs_t[i + 1] - cs_t[i])
+
+
+@njit(cache=True)
 def advance(
     x: np.ndarray,
     hist: np.ndarray,
@@ -55,7 +94,8 @@ def advance(
     cs_off: np.ndarray,
     loop_period_s: float,
     u_slot: np.ndarray,
-    scen: np.ndarray,
+    active: np.ndarray,
+    cursor: np.ndarray,
     rec: np.ndarray,
     rec_row: int,
     rec_every: int,
@@ -68,8 +108,9 @@ def advance(
     the packed array ``sp_a``: flat arrays cross the Python/njit boundary in ~0.2 us each, the
     records they stand for in ~5 us (the real-time loop calls this every tick).
 
-    Each step: the scenario inputs with a direct plant slot (``u_slot >= 0``) are sampled at the
-    step's start time ``step_index * dt_s`` into ``u``; the plant steps; the sensor dynamics step;
+    Each step: the scenario inputs ``active`` (given, with a direct plant slot ``u_slot >= 0``)
+    are sampled at the step's start time ``step_index * dt_s`` into ``u`` (:func:`sample_active`,
+    ``cursor`` holds one segment index per active input); the plant steps; the sensor dynamics step;
     every ``rec_every``-th global step a row is recorded (``y``, ``ss``, ``extra``).
 
     Returns ``(status, step_index, rec_row)`` after the last step done. A status of
@@ -81,16 +122,8 @@ def advance(
     sp = params_from_array(sp_a)
     status = 0
     worst = 0
-    n_in = u_slot.shape[0]
     for _ in range(n_steps):
-        t_s = step_index * dt_s
-        sample_into(cs_t, cs_v, cs_off, t_s, loop_period_s, scen)
-        for j in range(n_in):
-            slot = u_slot[j]
-            if slot >= 0:
-                v = scen[j]
-                if not np.isnan(v):
-                    u[slot] = v
+        sample_active(cs_t, cs_v, cs_off, step_index * dt_s, loop_period_s, active, u_slot, cursor, u)
         status = engine_step(st, p, u, dt_s, y)
         if status >= STATUS_NONFINITE:
             return status, step_index, rec_row
