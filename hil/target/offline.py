@@ -1,10 +1,11 @@
 """Offline runs in virtual time: the plant alone (ideal fuel, MBT spark) or in lockstep with the ECU.
 
-In lockstep the reference ECU runs in this process at its own period and talks to the target over
-python-can's in-process ``virtual`` bus: every sensor frame is sampled, quantised, encoded, sent,
-received and decoded, and every command frame goes back the same way, exactly as on a real bus.
-Only the wall clock is missing, so the run is as fast as the machine allows and, for one seed,
-bit-reproducible.
+In lockstep the reference ECU runs in this process at its own period and talks to the target
+over python-can's in-process ``virtual`` bus (:class:`~hil.target.lockstep_bus.LockstepBus`,
+a ``VirtualBus`` with a cheaper frame copy and virtual-time timestamps): every sensor frame is
+sampled, quantised, encoded, sent, received and decoded, and every command frame goes back the
+same way, exactly as on a real bus. Only the wall clock is missing, so the run is as fast as the
+machine allows and, for one seed, bit-reproducible.
 """
 
 from __future__ import annotations
@@ -14,14 +15,13 @@ import time
 import uuid
 from typing import Any
 
-import can
-
 from hil.config import Config
 from hil.ecu.calibration import calibration_from_config
 from hil.ecu.node import EcuNode
 from hil.ecu.node import load_dbc as load_ecu_dbc
 from hil.scenario import Scenario
 from hil.target.datapath import DataPath
+from hil.target.lockstep_bus import LockstepBus
 from hil.target.recorder import SimResult
 
 #: plant-only runs hand this many steps at a time to the fused loop when nothing else must happen
@@ -104,19 +104,24 @@ def _run_lockstep(dp: DataPath, n_total: int, fuel_mode: str) -> None:
     periods = [max(1, round(p / dp.dt_ns)) for p in (*tx.period_ns, *tx.offset_ns) if p > 0]
     io_every = math.gcd(ecu_every, *periods)  # every event of the ECU and the frames is a chunk end
     channel = f"hil-lockstep-{uuid.uuid4().hex}"
-    hil_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
-    ecu_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    hil_bus = LockstepBus(channel=channel)
+    ecu_bus = LockstepBus(channel=channel)
     try:
         while dp.step_index < n_total:
             k = dp.step_index
             t_ns = k * dp.dt_ns
             t_s = k * dp.dt_s
-            dp.send_due_frames(hil_bus, t_ns, k, 0)
+            for frame in dp.encode_due_frames(t_ns, k, 0):
+                frame.timestamp = t_s  # virtual time on the bus (and in a bus log)
+                dp.transmitter.send(hil_bus, frame)
             if k % ecu_every == 0:
                 while (msg := ecu_bus.recv(0.0)) is not None:
                     node.on_frame(msg, t_s)
-                ecu_bus.send(node.step(t_s))
-            dp.service_commands(hil_bus, t_ns)
+                cmd = node.step(t_s)
+                cmd.timestamp = t_s
+                ecu_bus.send(cmd)
+                # a command can only have arrived now: the target reads it before the next step
+                dp.service_commands(hil_bus, t_ns)
             dp.advance(min(io_every, n_total - k))
     finally:
         hil_bus.shutdown()

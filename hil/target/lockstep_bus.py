@@ -1,0 +1,72 @@
+"""python-can's ``virtual`` bus for lockstep runs, with a cheaper copy of each frame.
+
+:class:`LockstepBus` *is* a :class:`can.interfaces.virtual.VirtualBus`: same channel registry,
+same per-bus queues, same semantics (every other bus on the channel gets its own copy; its own
+frames only with ``receive_own_messages``). Two things differ, both for the lockstep clock:
+
+- a frame is copied field by field instead of by ``copy.deepcopy`` (which is about two thirds of
+  the virtual bus's cost per frame and most of a lockstep run's I/O time); the copy is a new,
+  independent :class:`can.Message`, so the sender may rewrite its preallocated message at once;
+- ``recv(0)`` takes from the queue without the blocking path of :class:`queue.Queue`.
+
+Timestamps are the sender's (``preserve_timestamps``): in a lockstep run they are virtual time.
+"""
+
+from __future__ import annotations
+
+import queue
+from typing import Any
+
+from can import Message
+from can.exceptions import CanOperationError
+from can.interfaces.virtual import VirtualBus
+
+
+class LockstepBus(VirtualBus):
+    """A :class:`VirtualBus` whose frames carry the sender's (virtual) timestamps."""
+
+    def __init__(self, channel: Any = None, **kwargs: Any) -> None:
+        kwargs.setdefault("preserve_timestamps", True)
+        super().__init__(channel=channel, **kwargs)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[Message | None, bool]:
+        if timeout is not None and timeout <= 0.0:
+            self._check_if_open()
+            try:
+                return self.queue.get_nowait(), False
+            except queue.Empty:
+                return None, False
+        return super()._recv_internal(timeout)
+
+    def send(self, msg: Message, timeout: float | None = None) -> None:
+        """Put an independent copy of ``msg`` into every other bus's queue on the channel.
+
+        :raises CanOperationError: when a receiver's queue is full.
+        """
+        self._check_if_open()
+        all_sent = True
+        data = bytes(msg.data)
+        for bus_queue in self.channel:
+            if bus_queue is self.queue and not self.receive_own_messages:
+                continue
+            copy = Message(
+                timestamp=msg.timestamp,
+                arbitration_id=msg.arbitration_id,
+                is_extended_id=msg.is_extended_id,
+                is_remote_frame=msg.is_remote_frame,
+                is_error_frame=msg.is_error_frame,
+                channel=self.channel_id,
+                dlc=msg.dlc,
+                data=data,
+                is_fd=msg.is_fd,
+                is_rx=bus_queue is not self.queue,
+                bitrate_switch=msg.bitrate_switch,
+                error_state_indicator=msg.error_state_indicator,
+                check=False,
+            )
+            try:
+                bus_queue.put_nowait(copy) if timeout == 0 else bus_queue.put(copy, True, timeout)
+            except queue.Full:
+                all_sent = False
+        if not all_sent:
+            raise CanOperationError("Could not send message to one or more recipients")
