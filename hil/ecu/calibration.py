@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from hil.ecu.tables import Lookup1D, Lookup2D
 from hil.errors import CalibrationError
+from hil.lookup import Lookup1D, Lookup2D
 
 FUEL_MODES = ("ams", "speed-density")
 
@@ -77,8 +77,8 @@ class IdleControl:
 class EcuCalibration:
     """Everything the reference ECU believes about the engine and how it controls it.
 
-    Tables are :class:`~hil.ecu.tables.Lookup2D` on ``(speed_rpm, map_kpa)`` or
-    :class:`~hil.ecu.tables.Lookup1D`; units are in the names.
+    Tables are :class:`~hil.lookup.Lookup2D` on ``(speed_rpm, map_kpa)`` or
+    :class:`~hil.lookup.Lookup1D`; units are in the names.
     """
 
     period_s: float

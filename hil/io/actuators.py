@@ -30,6 +30,7 @@ from hil.engine.layout import (
     U_SPARK_MBT,
 )
 from hil.errors import ConfigError
+from hil.lookup import Lookup1D
 
 
 class Commands(NamedTuple):
@@ -80,12 +81,19 @@ class ActuatorModel:
         self._open_loop = act["open_loop"]
         self._cache_cmd: Commands | None = None
         self._cache_u = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        # scalar lookups on Python floats: a command frame arrives every 5 ms, inside a tick
+        self._injector = Lookup1D(tuple(self._pw_ms.tolist()), tuple(self._fuel_kg.tolist()))
+        self._iac = Lookup1D(tuple(self._iac_counts.tolist()), tuple(self._iac_kg_s.tolist()))
+        n_codes = 1 << len(self._egr_cda_m2)
+        self._egr_area_by_code = tuple(
+            float(sum(a for i, a in enumerate(self._egr_cda_m2) if code >> i & 1))
+            for code in range(n_codes)
+        )
 
     # ---- the valves and the injector -----------------------------------------------------------
     def fuel_per_pulse_kg(self, pulse_width_ms: float) -> float:
         """Fuel mass per injection the injector delivers for a pulse width (dead time inside)."""
-        mass = np.interp(pulse_width_ms, self._pw_ms, self._fuel_kg)
-        return float(mass) * self._flow_scale
+        return self._injector(pulse_width_ms) * self._flow_scale
 
     def egr_code(self, egr_pct: float) -> int:
         """The valve code (bit i = orifice i open) nearest to ``egr_pct/100 * (2^n - 1)``."""
@@ -94,13 +102,11 @@ class ActuatorModel:
 
     def egr_cda_m2(self, egr_pct: float) -> float:
         """Open effective area of the EGR valve for a command, m^2."""
-        code = self.egr_code(egr_pct)
-        return float(sum(a for i, a in enumerate(self._egr_cda_m2) if code >> i & 1))
+        return self._egr_area_by_code[self.egr_code(egr_pct)]
 
     def iac_flow_std_kg_s(self, iac_pct: float) -> float:
         """Choked IAC flow at standard conditions for a position command, kg/s."""
-        counts = iac_pct / 100.0 * self._iac_full_counts
-        return float(np.interp(counts, self._iac_counts, self._iac_kg_s))
+        return self._iac(iac_pct / 100.0 * self._iac_full_counts)
 
     # ---- commands ------------------------------------------------------------------------------
     def limit(self, cmd: Commands) -> tuple[Commands, int]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hil.ecu.tables import Lookup1D, Lookup2D
+from hil.lookup import Lookup1D, Lookup2D
 
 
 def test_lookup1d_interpolates_and_holds_edges() -> None:

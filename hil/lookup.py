@@ -1,6 +1,7 @@
-"""Scalar table lookups for the reference ECU: clamped linear (1-D) and bilinear (2-D) interpolation.
+"""Scalar table lookups on Python floats: clamped linear (1-D) and bilinear (2-D) interpolation.
 
-The ECU evaluates a handful of tables once per 5 ms step on Python floats. ``bisect`` on a tuple
+The reference ECU evaluates a handful of tables every 5 ms step, and the HIL's actuator models
+one or two per command frame, always on single Python floats. ``bisect`` on a tuple
 of breakpoints plus a few float operations costs well under a microsecond, several times less
 than ``numpy.interp`` on a scalar (which converts its arguments to arrays every call), so the
 tables are stored as tuples of floats. Outside the breakpoints the edge value is held, as an ECU
