@@ -148,6 +148,7 @@ def dumps_report(report: Mapping[str, Any]) -> str:
 def write_report(report: Mapping[str, Any], path: str | Path) -> Path:
     """Write the report as strict JSON; return the path."""
     p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(dumps_report(report) + "\n", encoding="utf-8")
     return p
 

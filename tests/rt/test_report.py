@@ -79,6 +79,12 @@ def test_report_round_trip_has_all_keys_and_no_nan(tmp_path: Path) -> None:
     assert back["load"]["TET_over_P"]["p99"] == pytest.approx(0.08, abs=1e-3)
 
 
+def test_report_folders_are_created(tmp_path: Path) -> None:
+    """hil demo writes out/demo_report.json in a fresh clone, where out/ does not exist yet."""
+    path = write_report(_fake_report(), tmp_path / "out" / "sub" / "r.json")
+    assert path.exists() and load_report(path)["run"]["ticks_released"] == 500
+
+
 def test_empty_run_report_is_strict_json() -> None:
     clock = FakeClock()
     loop = RealTimeLoop(make_settings(), FakeWork(clock), clock=clock, sleep=clock.sleep,
