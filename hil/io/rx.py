@@ -61,6 +61,10 @@ class CommandReceiver:
         self.last_valid_ns: int | None = None
         #: command timeouts so far (transitions into silence after a valid frame)
         self.timeouts = 0
+        #: receive calls that raised (bus-off, interface down, socket errors)
+        self.bus_errors = 0
+        #: CAN error frames seen on the bus
+        self.error_frames = 0
         names = [f.name for f in codec.command_frames.values()]
         #: per frame name: received, accepted and the rejection reasons; plus "unknown"
         self.counters: dict[str, dict[str, int]] = {
@@ -98,11 +102,20 @@ class CommandReceiver:
         """
         n = 0
         while n < max_frames:
-            msg = bus.recv(0.0)
+            try:
+                msg = bus.recv(0.0)
+            except (can.CanError, OSError):
+                # bus-off, interface down, a socket error: count it, try again next tick; the
+                # command timeout takes the engine to fail-safe if it lasts
+                self.bus_errors += 1
+                break
             if msg is None:
                 break
             n += 1
-            if msg.is_error_frame or msg.is_remote_frame:
+            if msg.is_error_frame:
+                self.error_frames += 1
+                continue
+            if msg.is_remote_frame:
                 continue
             self._handle(msg, now_ns)
         self._check_timeout(now_ns)

@@ -380,6 +380,8 @@ class DataPath:
             "tx": self.transmitter.counters,
             "rx": self.receiver.counters,
             "command_timeouts": self.receiver.timeouts,
+            "rx_bus_errors": self.receiver.bus_errors,
+            "rx_error_frames": self.receiver.error_frames,
             "fail_safe_entries": self.fail_safe_entries,
             "clamped_commands": dict(self.actuators.clamped),
         }

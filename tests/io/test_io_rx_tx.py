@@ -120,6 +120,30 @@ def test_own_frames_echoed_back_are_counted_apart(
     assert receiver.rejected_total() == 0
 
 
+class _BrokenBus(can.BusABC):
+    """A bus whose receive fails as a downed SocketCAN interface does."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="broken")
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        raise can.CanOperationError("Failed to transmit: [Errno 100] Network is down")
+
+    def _recv_internal(self, timeout: float | None) -> tuple[None, bool]:
+        raise can.CanOperationError("Error receiving: [Errno 100] Network is down")
+
+
+def test_receive_errors_are_counted_never_raised(receiver: CommandReceiver) -> None:
+    bus = _BrokenBus()
+    try:
+        assert receiver.drain(bus, 0) == 0
+        assert receiver.drain(bus, 20 * MS) == 0
+    finally:
+        bus.shutdown()
+    assert receiver.bus_errors == 2
+    assert receiver.silent(20 * MS)
+
+
 def test_a_flood_is_bounded_per_call(buses: Any, codec: Codec, receiver: CommandReceiver) -> None:
     ecu, hil = buses
     send_commands(ecu, codec, [k % 16 for k in range(50)])
