@@ -84,6 +84,7 @@ def _tx_frame(message: Message, signals: tuple[tuple[str, int, int], ...]) -> Tx
         is_extended_id=message.is_extended_frame,
         data=bytearray(message.length),
         dlc=message.length,
+        is_rx=False,  # a frame the HIL transmits (bus logs show it as Tx)
     )
     return TxFrame(
         name=message.name,

@@ -104,6 +104,10 @@ class TargetWork:
         loop = self.loop
         overruns = int(loop.live[LIVE_OVERRUNS]) if loop is not None else 0
         msgs = dp.encode_due_frames(now, k, overruns)
+        if msgs:
+            wall_s = time.time()  # bus logs and receivers expect epoch timestamps
+            for msg in msgs:
+                msg.timestamp = wall_s
         stamps[PH_ENCODE] = clock()
         dp.send_frames(self.bus, msgs)
         stamps[PH_TX] = clock()
