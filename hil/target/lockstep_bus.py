@@ -7,7 +7,9 @@ frames only with ``receive_own_messages``). Two things differ, both for the lock
 - a frame is copied field by field instead of by ``copy.deepcopy`` (which is about two thirds of
   the virtual bus's cost per frame and most of a lockstep run's I/O time); the copy is a new,
   independent :class:`can.Message`, so the sender may rewrite its preallocated message at once;
-- ``recv(0)`` takes from the queue without the blocking path of :class:`queue.Queue`.
+- its receive queue is a :class:`queue.SimpleQueue` (a lockstep run is single-threaded, and the
+  C-implemented queue costs a tenth of :class:`queue.Queue`); ``recv(0)`` takes from it without
+  the blocking path.
 
 Timestamps are the sender's (``preserve_timestamps``): in a lockstep run they are virtual time.
 """
@@ -19,7 +21,7 @@ from typing import Any
 
 from can import Message
 from can.exceptions import CanOperationError
-from can.interfaces.virtual import VirtualBus
+from can.interfaces.virtual import VirtualBus, channels_lock
 
 
 class LockstepBus(VirtualBus):
@@ -28,6 +30,10 @@ class LockstepBus(VirtualBus):
     def __init__(self, channel: Any = None, **kwargs: Any) -> None:
         kwargs.setdefault("preserve_timestamps", True)
         super().__init__(channel=channel, **kwargs)
+        fast: queue.SimpleQueue[Message] = queue.SimpleQueue()
+        with channels_lock:  # swap our queue in the channel's list for the unbounded fast one
+            self.channel[self.channel.index(self.queue)] = fast  # type: ignore[call-overload]
+        self.queue = fast  # type: ignore[assignment]
 
     def _recv_internal(self, timeout: float | None) -> tuple[Message | None, bool]:
         if timeout is not None and timeout <= 0.0:
@@ -65,8 +71,8 @@ class LockstepBus(VirtualBus):
                 check=False,
             )
             try:
-                bus_queue.put_nowait(copy) if timeout == 0 else bus_queue.put(copy, True, timeout)
-            except queue.Full:
+                bus_queue.put(copy, True, timeout)
+            except queue.Full:  # a plain VirtualBus on the same channel with a bounded queue
                 all_sent = False
         if not all_sent:
             raise CanOperationError("Could not send message to one or more recipients")
