@@ -173,14 +173,14 @@ def run_hil(duration_s: float, report_path: Path) -> dict[str, Any] | None:
     env = {**os.environ, "NUMBA_CACHE_DIR": os.environ["NUMBA_CACHE_DIR"]}
     if vcan_available():
         where = "ECU process, socketcan vcan0"
-        script = (f"{' '.join(ecu)} -i socketcan -c vcan0 > ecu.out 2>&1 & ECU=$!\n"
+        script = (f"{' '.join(ecu)} -i socketcan -c vcan0 > {report_path.parent}/ecu.out 2>&1 & ECU=$!\n"
                   f"{' '.join(run)} -i socketcan -c vcan0; kill $ECU || true\n")
         proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True, cwd=ROOT,
                               env=env, check=False, timeout=duration_s * 3 + 180)
     elif netns_unavailable_reason() is None:
         where = "ECU process, udp_multicast in a private netns"
         bus = f"-i udp_multicast -c {GROUP}"
-        script = (f"{' '.join(ecu)} {bus} > ecu.out 2>&1 & ECU=$!\n"
+        script = (f"{' '.join(ecu)} {bus} > {report_path.parent}/ecu.out 2>&1 & ECU=$!\n"
                   f"{' '.join(run)} {bus}; kill $ECU || true\n")
         proc = run_in_netns(script, cwd=ROOT, env=env, timeout_s=duration_s * 3 + 180)
     else:
