@@ -19,7 +19,8 @@ def add_target_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loop", action="store_true", help="replay the scenario from the start when it ends")
     p.add_argument("--report", metavar="FILE", help="deadline report (JSON); a histogram PNG is "
                    "written beside it")
-    p.add_argument("--log", metavar="FILE", help="signal log (CSV)")
+    p.add_argument("--log", metavar="FILE", help="signal log (CSV); a run without --duration keeps "
+                   "its first 120 s")
     p.add_argument("--record-period", type=float, default=1e-3, metavar="S",
                    help="signal-log sample period in seconds (default 0.001)")
     p.add_argument("--bus-log", metavar="FILE", help="bus log through python-can's writers "

@@ -35,8 +35,9 @@ from hil.target.recorder import write_log
 
 LOGGER = logging.getLogger(__name__)
 
-#: a run without a duration keeps at most this much signal log (the deadline record is separate)
-MAX_LOG_S = 600.0
+#: a run without a duration keeps the first MAX_LOG_S of signal log (86 float64 columns at the
+#: record period: 83 MB at 1 ms, all locked in RAM by mlockall); the deadline record is separate
+MAX_LOG_S = 120.0
 
 
 @dataclass(frozen=True)
