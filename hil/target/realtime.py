@@ -158,7 +158,7 @@ def prepare(cfg: Config, options: TargetOptions) -> tuple[DataPath, Scenario, fl
         cfg, scenario, dt_s=float(cfg.get("realtime.period_s")),
         record_period_s=options.record_period_s, seed=options.seed,
         with_ecu=not options.open_loop,
-        record_rows=math.ceil(min(log_s, MAX_LOG_S) / options.record_period_s) + 2,
+        record_rows=math.ceil(log_s / options.record_period_s) + 2,
     )
     dp.initialise()
     _warm_up(dp)
