@@ -25,8 +25,11 @@ def resource_path(relative: str) -> Path:
     top, _, rest = relative.partition("/")
     package = _FOLDERS.get(top)
     if package is not None:
-        installed = Path(str(importlib.resources.files(package))) / rest
-        if installed.exists():
+        try:
+            installed = Path(str(importlib.resources.files(package))) / rest
+        except (ModuleNotFoundError, TypeError):  # a source checkout has no hil._dbc/_configs
+            installed = None
+        if installed is not None and installed.exists():
             return installed
     raise FileNotFoundError(f"hil resource {relative!r} not found in {_REPO_ROOT} nor installed")
 
@@ -47,4 +50,12 @@ def scenario_path(name: str) -> Path:
     if given.exists():
         return given
     stem = name if name.endswith((".yaml", ".yml")) else f"{name}.yaml"
-    return resource_path(f"configs/scenarios/{stem}")
+    try:
+        return resource_path(f"configs/scenarios/{stem}")
+    except FileNotFoundError:
+        folder = _REPO_ROOT / "configs" / "scenarios"
+        shipped = ", ".join(sorted(p.stem for p in folder.glob("*.yaml"))) or "none found"
+        raise FileNotFoundError(
+            f"scenario {name!r}: no such file, and no shipped scenario of that name "
+            f"(shipped: {shipped})"
+        ) from None

@@ -41,7 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         code = args.func(args)
-    except HilError as err:
+    except (HilError, FileNotFoundError) as err:
         print(f"hil {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

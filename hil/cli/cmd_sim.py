@@ -37,13 +37,12 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the scenario, write the log (and plot), print a short summary."""
-    from hil.resources import scenario_path
     from hil.scenario import load_scenario
     from hil.target.offline import simulate
     from hil.target.recorder import write_log
 
     cfg = config_from_args(args)
-    scenario = load_scenario(scenario_path(args.scenario))
+    scenario = load_scenario(args.scenario)
     result = simulate(
         cfg,
         scenario,

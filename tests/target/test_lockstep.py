@@ -148,3 +148,11 @@ def test_cli_reports_a_bad_scenario(tmp_path: Path, capsys: pytest.CaptureFixtur
     bad.write_text("duration_s: 1\ninputs:\n  throttle: 5\n", encoding="utf-8")
     assert main(["sim", "--scenario", str(bad), "--out", str(tmp_path / "x.csv")]) == 2
     assert "unknown input" in capsys.readouterr().err
+
+
+def test_cli_names_the_shipped_scenarios_for_an_unknown_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["sim", "--scenario", "no_such_scenario", "--out", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "scenario 'no_such_scenario': no such file" in err and "paper_tipin" in err
