@@ -351,10 +351,6 @@ class DataPath:
             sent += self.transmitter.send(bus, msg)
         return sent
 
-    def send_due_frames(self, bus: can.BusABC, now_ns: int, tick: int, overruns: int) -> int:
-        """:meth:`encode_due_frames` then :meth:`send_frames`; returns the frames sent."""
-        return self.send_frames(bus, self.encode_due_frames(now_ns, tick, overruns))
-
     def _note_measured(self) -> None:
         values = self.sensors.values()
         for name, j in _MEAS_SIGNALS:

@@ -111,9 +111,10 @@ def _run_lockstep(dp: DataPath, n_total: int, fuel_mode: str) -> None:
             k = dp.step_index
             t_ns = k * dp.dt_ns
             t_s = k * dp.dt_s
-            for frame in dp.encode_due_frames(t_ns, k, 0):
+            frames = dp.encode_due_frames(t_ns, k, 0)
+            for frame in frames:
                 frame.timestamp = t_s  # virtual time on the bus (and in a bus log)
-                dp.transmitter.send(hil_bus, frame)
+            dp.send_frames(hil_bus, frames)
             if k % ecu_every == 0:
                 while (msg := ecu_bus.recv(0.0)) is not None:
                     node.on_frame(msg, t_s)
