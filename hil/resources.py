@@ -6,7 +6,6 @@ they are mapped into the packages ``hil._dbc`` and ``hil._configs`` (see ``pypro
 
 from __future__ import annotations
 
-import importlib.resources
 from pathlib import Path
 
 _REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -25,11 +24,9 @@ def resource_path(relative: str) -> Path:
     top, _, rest = relative.partition("/")
     package = _FOLDERS.get(top)
     if package is not None:
-        try:
-            installed = Path(str(importlib.resources.files(package))) / rest
-        except (ModuleNotFoundError, TypeError):  # a source checkout has no hil._dbc/_configs
-            installed = None
-        if installed is not None and installed.exists():
+        # an installed wheel: the folders are data packages inside hil (see pyproject.toml)
+        installed = Path(__file__).resolve().parent / package.rpartition(".")[2] / rest
+        if installed.exists():
             return installed
     raise FileNotFoundError(f"hil resource {relative!r} not found in {_REPO_ROOT} nor installed")
 
@@ -53,7 +50,7 @@ def scenario_path(name: str) -> Path:
     try:
         return resource_path(f"configs/scenarios/{stem}")
     except FileNotFoundError:
-        folder = _REPO_ROOT / "configs" / "scenarios"
+        folder = default_config_path().parent / "scenarios"
         shipped = ", ".join(sorted(p.stem for p in folder.glob("*.yaml"))) or "none found"
         raise FileNotFoundError(
             f"scenario {name!r}: no such file, and no shipped scenario of that name "
