@@ -125,21 +125,31 @@ class ActuatorModel:
                 n += 1
         return (Commands(*out), n) if n else (cmd, 0)
 
-    def apply(self, cmd: Commands, u: npt.NDArray[np.float64]) -> None:
+    def apply(self, cmd: Commands, u: npt.NDArray[np.float64], *, limited: bool = False) -> None:
         """Write the plant inputs for ``cmd`` into ``u`` (float64[N_U]); clamps and counts first.
 
         Sets U_FUEL_PER_PULSE_KG, U_PW_S, U_SOI_IVC_DEG, U_SPARK_DEG, U_EGR_CDA_M2,
         U_IAC_FLOW_STD_KG_S, and U_IDEAL_AF = U_SPARK_MBT = 0 (the ECU drives fuel and spark).
+
+        :param limited: ``cmd`` was clamped already (by the receiver): do not clamp again.
         """
         if cmd is not self._cache_cmd:  # the same command object is held for many ticks
-            cmd, _ = self.limit(cmd)
+            if not limited:
+                cmd, _ = self.limit(cmd)
+            _, _, _, _, egr_old, iac_old = self._cache_u
+            last = self._cache_cmd
+            # the valves move rarely: look them up only when their command changed
+            egr = egr_old if last is not None and last.egr_pct == cmd.egr_pct else (
+                self.egr_cda_m2(cmd.egr_pct))
+            iac = iac_old if last is not None and last.iac_pct == cmd.iac_pct else (
+                self.iac_flow_std_kg_s(cmd.iac_pct))
             self._cache_u = (
                 self.fuel_per_pulse_kg(cmd.pulse_width_ms),
                 cmd.pulse_width_ms * 1e-3,
                 cmd.soi_to_ivc_deg,
                 cmd.spark_adv_deg,
-                self.egr_cda_m2(cmd.egr_pct),
-                self.iac_flow_std_kg_s(cmd.iac_pct),
+                egr,
+                iac,
             )
             self._cache_cmd = cmd
         fuel, pw_s, soi, spark, egr, iac = self._cache_u

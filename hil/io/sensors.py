@@ -10,7 +10,7 @@ fuses the plant and the sensors in its own ``@njit`` loop uses ``model.state`` a
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -21,6 +21,9 @@ from hil.io import sensor_kernel as sk
 from hil.io.sensor_kernel import SensorParams
 
 #: ADC channel per ADC sensor signal, and the config section that sets its resolution
+#: samples of ADC noise drawn at a time
+_NOISE_BLOCK = 256
+
 ADC_SIGNALS: dict[str, tuple[int, str]] = {
     "ManifoldPressure": (sk.A_MAP, "map"),
     "BaroPressure": (sk.A_BARO, "baro"),
@@ -127,6 +130,10 @@ class SensorModel:
         self.noise_on = bool(tree["sensors"]["adc"]["noise"])
         self._rng = np.random.default_rng(seed)
         self._noise = np.zeros(sk.N_ADC)
+        # noise drawn in blocks: a generator's doubles come in the same order whatever the block
+        # size, so the counts are those of one draw per sample, at a fraction of the cost
+        self._noise_block = np.zeros((_NOISE_BLOCK, sk.N_ADC))
+        self._noise_row = _NOISE_BLOCK
         self._counts = np.zeros(sk.N_C, dtype=np.int64)
 
     def reset(self, y: npt.NDArray[np.float64]) -> None:
@@ -146,10 +153,15 @@ class SensorModel:
         ``n ~ U(-q/2, q/2)``; the digital ones (speed, temperatures, MassAirFlow) their value
         divided by their LSB. No allocation.
         """
+        noise = self._noise
         if self.noise_on:
-            self._rng.random(out=self._noise)
-            self._noise -= 0.5
-        sk.adc_counts_packed(self.state, self.params_array, self._noise, counts_out)
+            if self._noise_row == _NOISE_BLOCK:
+                self._rng.random(out=self._noise_block)
+                self._noise_block -= 0.5
+                self._noise_row = 0
+            noise = self._noise_block[self._noise_row]
+            self._noise_row += 1
+        sk.adc_counts_packed(self.state, self.params_array, noise, counts_out)
         self._counts[:] = counts_out
 
     def values(self) -> dict[str, float]:
@@ -176,3 +188,16 @@ class SensorModel:
             "AmbientTemp": temp + c[sk.C_TAMB] * p.temp_lsb_k,
             "ego_v": float(self.state[sk.S_EGO_V]),
         }
+
+    def measured_into(self, out: npt.NDArray[np.float64], slots: Sequence[int]) -> None:
+        """The last sample as the ECU decodes it, without building a dict (the per-tick path):
+        ``out[slots[0..4]]`` = ManifoldPressure kPa, MassAirFlow g/s, EngineSpeed rpm,
+        ThrottlePosition deg, EgoVoltage V (the same numbers as :meth:`values`)."""
+        p, c = self.params, self._counts
+        out[slots[0]] = p.map_p_lo_kpa + (int(c[sk.C_MAP]) * p.q_map_v - p.map_v_lo_v) / p.map_v_per_kpa
+        out[slots[1]] = int(c[sk.C_MAF]) * p.maf_lsb_g_s
+        out[slots[2]] = int(c[sk.C_SPEED]) * p.speed_lsb_rpm
+        out[slots[3]] = (
+            p.tps_angle_lo_deg + (int(c[sk.C_TPS]) * p.q_tps_v - p.tps_v_lo_v) / p.tps_v_per_deg
+        )
+        out[slots[4]] = int(c[sk.C_EGO]) * p.q_ego_v

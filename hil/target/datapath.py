@@ -83,14 +83,8 @@ EXTRA_COLUMNS: Final = (
 E_MAP, E_MAF, E_SPEED, E_TPS, E_EGO, E_PW, E_SPARK, E_SOI, E_EGR, E_IAC, E_FAILSAFE = range(11)
 N_EXTRA: Final = len(EXTRA_COLUMNS)
 
-#: the DBC signals behind the ``meas_*`` columns, in order
-_MEAS_SIGNALS: Final = (
-    ("ManifoldPressure", E_MAP),
-    ("MassAirFlow", E_MAF),
-    ("EngineSpeed", E_SPEED),
-    ("ThrottlePosition", E_TPS),
-    ("EgoVoltage", E_EGO),
-)
+#: where :meth:`SensorModel.measured_into` writes MAP, MAF, speed, TPS and EGO in ``extra``
+_MEAS_SLOTS: Final = (E_MAP, E_MAF, E_SPEED, E_TPS, E_EGO)
 
 
 def ns_of(seconds: float) -> int:
@@ -222,7 +216,7 @@ class DataPath:
         if cmd is None:
             act.apply_open_loop(u)
         else:
-            act.apply(cmd, u)
+            act.apply(cmd, u, limited=True)  # the receiver clamped (and counted) it
         if not self.has_actuator_inputs:
             return
         s = self._scen
@@ -352,9 +346,7 @@ class DataPath:
         return sent
 
     def _note_measured(self) -> None:
-        values = self.sensors.values()
-        for name, j in _MEAS_SIGNALS:
-            self.extra[j] = values[name]
+        self.sensors.measured_into(self.extra, _MEAS_SLOTS)
 
     # ---- results ------------------------------------------------------------------------------
     def columns(self) -> tuple[str, ...]:

@@ -236,3 +236,18 @@ def test_packed_parameters_and_a_fused_njit_loop_agree(tree: dict[str, Any]) -> 
     # input is 0.1 e^-a / (1 - e^-a), a = dt/tau = 0.25 (0.35 kPa; 0.4 kPa in continuous time)
     g = math.exp(-0.25)
     assert a.state[sk.S_MAP_KPA] == pytest.approx(54.9 - 0.1 * g / (1 - g), abs=1e-9)
+
+
+def test_measured_into_equals_values() -> None:
+    """The dict-free per-tick path gives the same numbers as :meth:`SensorModel.values`."""
+    model = SensorModel(load_config().tree, seed=5)
+    y = np.zeros(L.N_Y)
+    y[L.Y_MAP_KPA], y[L.Y_MDOT_AI_KG_S], y[L.Y_SPEED_RAD_S], y[L.Y_AF_EXH] = 43.0, 0.031, 420.0, 14.2
+    model.reset(y)
+    counts = np.zeros(sk.N_C, dtype=np.int64)
+    model.sample(counts)
+    out = np.zeros(5)
+    model.measured_into(out, (0, 1, 2, 3, 4))
+    v = model.values()
+    names = ("ManifoldPressure", "MassAirFlow", "EngineSpeed", "ThrottlePosition", "EgoVoltage")
+    assert out.tolist() == pytest.approx([v[n] for n in names], rel=1e-12, abs=1e-12)
