@@ -8,6 +8,7 @@ here knows which clock drives it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any, Final
@@ -166,10 +167,8 @@ class DataPath:
         #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
         self.events: list[dict[str, Any]] = []
         self._tx_msgs: list[can.Message] = []
-        self._fail_safe_cfg: Mapping[str, Any] = {
-            "spark_adv_deg": self.rt.fail_safe.spark_adv_deg,
-            "iac_pct": self.rt.fail_safe.iac_pct,
-        }
+        #: realtime.fail_safe as the actuator model takes it (spark, IAC, EGR, injectors_off)
+        self._fail_safe_cfg: Mapping[str, Any] = dataclasses.asdict(self.rt.fail_safe)
 
     # ---- set-up -------------------------------------------------------------------------------
     def initialise(self) -> None:
@@ -256,7 +255,7 @@ class DataPath:
                 self._event(
                     "fail_safe_entered", f"fail-safe entered at t = {t_s:.4f} s (no valid ECU command)"
                 )
-            self._apply_fail_safe()
+            self.actuators.apply_fail_safe(self.u, self._fail_safe_cfg)
             return
         if self.fail_safe:
             self.fail_safe = False
@@ -275,14 +274,6 @@ class DataPath:
         self.events.append(
             {"t_s": self.step_index * self.dt_s, "step": self.step_index, "kind": kind, "text": text}
         )
-
-    def _apply_fail_safe(self) -> None:
-        u, fs = self.u, self.rt.fail_safe
-        fuel, pw = u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
-        self.actuators.apply_fail_safe(u, self._fail_safe_cfg)
-        u[lay.U_EGR_CDA_M2] = self.actuators.egr_cda_m2(fs.egr_pct)
-        if not fs.injectors_off:  # hold the last fuel command instead of cutting it
-            u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S] = fuel, pw
 
     # ---- plant --------------------------------------------------------------------------------
     def advance(self, n_steps: int) -> int:
