@@ -145,8 +145,13 @@ class SensorModel:
         """Advance the sensors by ``dt_s`` seconds with the plant outputs ``y`` of this step."""
         sk.sensor_step_packed(self.state, self.params_array, y, dt_s)
 
-    def sample(self, counts_out: npt.NDArray[np.int64]) -> None:
+    def sample(
+        self, counts_out: npt.NDArray[np.int64], state: npt.NDArray[np.float64] | None = None
+    ) -> None:
         """Sample the ADC into ``counts_out`` (int64[N_C]): one raw CAN value per DBC signal.
+
+        ``state`` is the sensor state to sample (default: the current one, :attr:`state`); the
+        lockstep clock passes a copy taken earlier in a run of steps for a frame due then.
 
         The index is C_* of :mod:`hil.io.sensor_kernel`; the signal names are
         ``sensor_kernel.SIGNAL_NAMES``. ADC signals carry the code ``round((v + n)/q)``,
@@ -161,7 +166,8 @@ class SensorModel:
                 self._noise_row = 0
             noise = self._noise_block[self._noise_row]
             self._noise_row += 1
-        sk.adc_counts_packed(self.state, self.params_array, noise, counts_out)
+        sk.adc_counts_packed(self.state if state is None else state, self.params_array, noise,
+                             counts_out)
         self._counts[:] = counts_out
 
     def values(self) -> dict[str, float]:

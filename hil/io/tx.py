@@ -75,6 +75,23 @@ class SensorTransmitter:
                 out.append(i)
         return out
 
+    def due_times_ns(self, after_ns: int, before_ns: int) -> list[int]:
+        """The distinct times in ``(after_ns, before_ns)`` at which some frame falls due, sorted,
+        from the schedule as it stands (nothing is marked due; empty before the first
+        :meth:`due`). The lockstep clock plans its runs of model steps with it."""
+        if self._next_due_ns is None:
+            return []
+        times: set[int] = set()
+        for t_ns, period in zip(self._next_due_ns, self.period_ns, strict=True):
+            if period <= 0:
+                continue
+            if t_ns <= after_ns:  # not marked yet at after_ns: its next time after it
+                t_ns += ((after_ns - t_ns) // period + 1) * period
+            while t_ns < before_ns:
+                times.add(t_ns)
+                t_ns += period
+        return sorted(times)
+
     def send(self, bus: can.BusABC, msg: can.Message) -> bool:
         """Send ``msg``; count the outcome under its frame. Never raises.
 

@@ -86,6 +86,11 @@ N_EXTRA: Final = len(EXTRA_COLUMNS)
 
 #: where :meth:`SensorModel.measured_into` writes MAP, MAF, speed, TPS and EGO in ``extra``
 _MEAS_SLOTS: Final = (E_MAP, E_MAF, E_SPEED, E_TPS, E_EGO)
+#: the DBC signal logged in each of those columns
+_MEAS_SIGNALS: Final = {
+    "ManifoldPressure": E_MAP, "MassAirFlow": E_MAF, "EngineSpeed": E_SPEED,
+    "ThrottlePosition": E_TPS, "EgoVoltage": E_EGO,
+}
 
 
 def ns_of(seconds: float) -> int:
@@ -167,6 +172,14 @@ class DataPath:
         #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
         self.events: list[dict[str, Any]] = []
         self._tx_msgs: list[can.Message] = []
+        #: the ``meas_*`` columns each sensor frame carries: the log shows what the ECU was sent
+        self._frame_meas: list[tuple[int, ...]] = [
+            tuple(_MEAS_SIGNALS[name] for name, _, _ in f.signals if name in _MEAS_SIGNALS)
+            for f in self.codec.sensor_frames
+        ]
+        self._meas = np.full(N_EXTRA, np.nan)
+        #: the sensor state at ``_snap_step``, taken by the fused loop (lockstep, see advance)
+        self._snap = np.zeros(sk.N_S)
         #: realtime.fail_safe as the actuator model takes it (spark, IAC, EGR, injectors_off)
         self._fail_safe_cfg: Mapping[str, Any] = dataclasses.asdict(self.rt.fail_safe)
 
@@ -276,8 +289,11 @@ class DataPath:
         )
 
     # ---- plant --------------------------------------------------------------------------------
-    def advance(self, n_steps: int) -> int:
+    def advance(self, n_steps: int, snap_step: int = -1) -> int:
         """Run ``n_steps`` model steps (scenario, plant, sensor dynamics, record) in one njit call.
+
+        With ``snap_step`` (a global step index inside the run) the sensor state at that step is
+        kept for :meth:`encode_due_frames` ``(..., snapshot=True)``.
 
         :returns: the worst status (``STATUS_OK`` or ``STATUS_STALLED``).
         :raises ModelError: when the plant reports a non-finite state or MAP out of range.
@@ -288,7 +304,7 @@ class DataPath:
             st.x, st.hist, self._pf, self._pt, self._pi, self.u, self.y, self.dt_s, n_steps,
             self.step_index, self.sensors.state, self._sp_a,
             c.t_s, c.values, c.offsets, c.loop_period_s, c.u_slot, self._active, self._cursor,
-            self.rec, self.rec_row, self.rec_every, self.extra,
+            self.rec, self.rec_row, self.rec_every, self.extra, snap_step, self._snap,
         )
         if status >= lay.STATUS_NONFINITE:
             t = self.step_index * self.dt_s
@@ -303,9 +319,13 @@ class DataPath:
         return status
 
     # ---- sensors out --------------------------------------------------------------------------
-    def encode_due_frames(self, now_ns: int, tick: int, overruns: int) -> list[can.Message]:
+    def encode_due_frames(
+        self, now_ns: int, tick: int, overruns: int, *, snapshot: bool = False
+    ) -> list[can.Message]:
         """Sample the ADC once and encode every frame due at ``now_ns`` (sensor frames, status).
 
+        :param snapshot: sample the sensor state kept by :meth:`advance` at ``snap_step`` (which
+            must be the step of ``now_ns``) instead of the current one.
         :returns: the encoded (preallocated) messages, in a list reused by the next call.
         """
         out = self._tx_msgs
@@ -318,9 +338,11 @@ class DataPath:
         for i in due:
             if i < n_sensor:
                 if not sampled:
-                    self.sensors.sample(self._counts)
-                    self._note_measured()
+                    self.sensors.sample(self._counts, self._snap if snapshot else None)
+                    self.sensors.measured_into(self._meas, _MEAS_SLOTS)
                     sampled = True
+                for slot in self._frame_meas[i]:
+                    self.extra[slot] = self._meas[slot]
                 out.append(self.codec.encode_sensor_frame(i, self._counts))
             else:
                 out.append(self.codec.encode_status(
@@ -335,9 +357,6 @@ class DataPath:
         for msg in msgs:
             sent += self.transmitter.send(bus, msg)
         return sent
-
-    def _note_measured(self) -> None:
-        self.sensors.measured_into(self.extra, _MEAS_SLOTS)
 
     # ---- results ------------------------------------------------------------------------------
     def columns(self) -> tuple[str, ...]:

@@ -100,6 +100,8 @@ def advance(
     rec_row: int,
     rec_every: int,
     extra: np.ndarray,
+    snap_step: int,
+    snap: np.ndarray,
 ) -> tuple[int, int, int]:
     """Run ``n_steps`` fixed steps from global step ``step_index``.
 
@@ -111,7 +113,10 @@ def advance(
     Each step: the scenario inputs ``active`` (given, with a direct plant slot ``u_slot >= 0``)
     are sampled at the step's start time ``step_index * dt_s`` into ``u`` (:func:`sample_active`,
     ``cursor`` holds one segment index per active input); the plant steps; the sensor dynamics step;
-    every ``rec_every``-th global step a row is recorded (``y``, ``ss``, ``extra``).
+    every ``rec_every``-th global step a row is recorded (``y``, ``ss``, ``extra``). When the
+    global step count reaches ``snap_step`` the sensor state is copied into ``snap``, so a frame
+    due inside the run can be sampled from the state of its own time afterwards (the lockstep
+    clock sends it then, stamped with that time; -1: no copy).
 
     Returns ``(status, step_index, rec_row)`` after the last step done. A status of
     ``STATUS_NONFINITE`` or worse stops early (the failing step is not counted); a stall
@@ -131,6 +136,8 @@ def advance(
             worst = status
         sensor_step(ss, sp, y, dt_s)
         step_index += 1
+        if step_index == snap_step:
+            snap[:] = ss
         if rec_every > 0 and step_index % rec_every == 0:
             rec_row = record_row(rec, rec_row, y, ss, extra)
     return worst, step_index, rec_row

@@ -9,7 +9,8 @@ frames only with ``receive_own_messages``). Two things differ, both for the lock
   independent :class:`can.Message`, so the sender may rewrite its preallocated message at once;
 - its receive queue is a :class:`queue.SimpleQueue` (a lockstep run is single-threaded, and the
   C-implemented queue costs a tenth of :class:`queue.Queue`); ``recv(0)`` takes from it without
-  the blocking path.
+  the blocking path, the timing loop and the per-frame debug log of ``BusABC.recv`` (filters
+  still apply).
 
 Timestamps are the sender's (``preserve_timestamps``): in a lockstep run they are virtual time.
 """
@@ -34,6 +35,21 @@ class LockstepBus(VirtualBus):
         with channels_lock:  # swap our queue in the channel's list for the unbounded fast one
             self.channel[self.channel.index(self.queue)] = fast  # type: ignore[call-overload]
         self.queue = fast  # type: ignore[assignment]
+
+    def recv(self, timeout: float | None = None) -> Message | None:
+        """The next frame that passes the filters; with ``timeout <= 0`` the non-blocking fast
+        path, otherwise ``BusABC.recv``."""
+        if timeout is None or timeout > 0.0:
+            return super().recv(timeout)
+        self._check_if_open()
+        get = self.queue.get_nowait
+        while True:
+            try:
+                msg = get()
+            except queue.Empty:
+                return None
+            if self._filters is None or self._matches_filters(msg):
+                return msg
 
     def _recv_internal(self, timeout: float | None) -> tuple[Message | None, bool]:
         if timeout is not None and timeout <= 0.0:

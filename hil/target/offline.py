@@ -66,11 +66,13 @@ def simulate(
     )
     dp.initialise()
     n_total = round(length_s / dp.dt_s)
+    # the ECU and its bus are set up, like the data path, before the clock starts
+    lockstep = None if ecu is None else _Lockstep(dp, ecu)
     wall0 = time.perf_counter()
-    if ecu is None:
+    if lockstep is None:
         _run_plant(dp, n_total)
     else:
-        _run_lockstep(dp, n_total, ecu)
+        lockstep.run(n_total)
     wall_s = time.perf_counter() - wall0
     sim_s = dp.step_index * dp.dt_s
     info = {
@@ -96,34 +98,84 @@ def _run_plant(dp: DataPath, n_total: int) -> None:
         dp.advance(min(chunk, n_total - dp.step_index))
 
 
-def _run_lockstep(dp: DataPath, n_total: int, fuel_mode: str) -> None:
-    cal = calibration_from_config(with_fuel_mode(dp.cfg.tree, fuel_mode))
-    node = EcuNode(load_ecu_dbc(), cal)
-    ecu_every = max(1, round(cal.period_s / dp.dt_s))
-    tx = dp.transmitter
-    periods = [max(1, round(p / dp.dt_ns)) for p in (*tx.period_ns, *tx.offset_ns) if p > 0]
-    io_every = math.gcd(ecu_every, *periods)  # every event of the ECU and the frames is a chunk end
-    channel = f"hil-lockstep-{uuid.uuid4().hex}"
-    hil_bus = LockstepBus(channel=channel)
-    ecu_bus = LockstepBus(channel=channel)
-    try:
-        while dp.step_index < n_total:
-            k = dp.step_index
-            t_ns = k * dp.dt_ns
-            t_s = k * dp.dt_s
-            frames = dp.encode_due_frames(t_ns, k, 0)
-            for frame in frames:
-                frame.timestamp = t_s  # virtual time on the bus (and in a bus log)
-            dp.send_frames(hil_bus, frames)
-            if k % ecu_every == 0:
-                while (msg := ecu_bus.recv(0.0)) is not None:
-                    node.on_frame(msg, t_s)
-                cmd = node.step(t_s)
-                cmd.timestamp = t_s
-                ecu_bus.send(cmd)
-                # a command can only have arrived now: the target reads it before the next step
-                dp.service_commands(hil_bus, t_ns)
-            dp.advance(min(io_every, n_total - k))
-    finally:
-        hil_bus.shutdown()
-        ecu_bus.shutdown()
+class _Lockstep:
+    """The reference ECU and the virtual bus of one lockstep run, built before the clock starts.
+
+    The run goes from one ECU step to the next in one fused njit call. A sensor frame due in
+    between (HIL_Engine2, 2.5 ms after HIL_Engine1) is sampled from the sensor state the fused
+    loop keeps at its step and sent at the next ECU step with its own time stamp, before that
+    step's frames: the ECU reads the bus only at its steps, so it gets the same frames, in the
+    same order, with the same noise draws, as if each had gone out at its own time. Two such
+    times between ECU steps split the run.
+    """
+
+    def __init__(self, dp: DataPath, fuel_mode: str) -> None:
+        self.dp = dp
+        cal = calibration_from_config(with_fuel_mode(dp.cfg.tree, fuel_mode))
+        self.node = EcuNode(load_ecu_dbc(), cal)
+        self.ecu_every = max(1, round(cal.period_s / dp.dt_s))
+        #: (steps to run, step of the snapshot or -1) per chunk start, by its phase in the
+        #: schedule's hyperperiod (lockstep never skips a due time, so the plan repeats)
+        self._plans: dict[int, tuple[int, int]] = {}
+        periods_ns = [p for p in dp.transmitter.period_ns if p > 0]
+        hyper_ns = math.lcm(round(cal.period_s * 1e9), *periods_ns)
+        self._hyper_steps = math.lcm(hyper_ns, dp.dt_ns) // dp.dt_ns
+        channel = f"hil-lockstep-{uuid.uuid4().hex}"
+        self.hil_bus = LockstepBus(channel=channel)
+        self.ecu_bus = LockstepBus(channel=channel)
+
+    def run(self, n_total: int) -> None:
+        """Run to global step ``n_total``; the buses are shut down at the end."""
+        dp, node, hil_bus, ecu_bus = self.dp, self.node, self.hil_bus, self.ecu_bus
+        dt_ns, ecu_every = dp.dt_ns, self.ecu_every
+        pending = -1  # the step of a frame sampled from the snapshot and not yet sent
+        try:
+            while dp.step_index < n_total:
+                k = dp.step_index
+                if pending >= 0:
+                    self._send_due(pending, snapshot=True)
+                    pending = -1
+                self._send_due(k, snapshot=False)
+                t_s = k * dp.dt_s
+                if k % ecu_every == 0:
+                    while (msg := ecu_bus.recv(0.0)) is not None:
+                        node.on_frame(msg, t_s)
+                    cmd = node.step(t_s)
+                    cmd.timestamp = t_s
+                    ecu_bus.send(cmd)
+                    # a command can only have arrived now: the target reads it before the next step
+                    dp.service_commands(hil_bus, k * dt_ns)
+                plan = self._plans.get(k % self._hyper_steps)
+                if plan is None:
+                    plan = self._plan(k)
+                n_steps, pending = plan[0], (k + plan[1] if plan[1] >= 0 else -1)
+                if k + n_steps > n_total:  # the run ends inside this chunk
+                    n_steps = n_total - k
+                    pending = pending if pending < n_total else -1
+                dp.advance(n_steps, pending)
+            if pending >= 0 and dp.step_index >= pending:  # due before the end: it goes out
+                self._send_due(pending, snapshot=True)
+        finally:
+            hil_bus.shutdown()
+            ecu_bus.shutdown()
+
+    def _plan(self, k: int) -> tuple[int, int]:
+        """Steps to the next stop from step ``k`` and the offset of the snapshot (-1: none)."""
+        dt_ns = self.dp.dt_ns
+        stop = (k // self.ecu_every + 1) * self.ecu_every
+        due = [-(-t_ns // dt_ns) for t_ns in self.dp.transmitter.due_times_ns(k * dt_ns, stop * dt_ns)]
+        due = [s for s in dict.fromkeys(due) if k < s < stop]
+        if len(due) > 1:
+            stop = due[1]  # the first one from a snapshot, the second at the run's end
+        plan = (stop - k, due[0] - k if due else -1)
+        if self._hyper_steps <= 100_000:
+            self._plans[k % self._hyper_steps] = plan
+        return plan
+
+    def _send_due(self, step: int, *, snapshot: bool) -> None:
+        dp = self.dp
+        frames = dp.encode_due_frames(step * dp.dt_ns, step, 0, snapshot=snapshot)
+        t_s = step * dp.dt_s
+        for frame in frames:
+            frame.timestamp = t_s  # virtual time on the bus (and in a bus log)
+        dp.send_frames(self.hil_bus, frames)
