@@ -377,6 +377,14 @@ realtime:
   worst_ticks: 10                  # ticks with the largest response time kept with all their phase times
   command_timeout_s: 0.015         # no valid ECU command for 3 command periods -> fail-safe
   max_rx_frames_per_tick: 16       # bound on frames drained per tick (the rest wait for the next tick)
+  # false: a tick that sends frames does not read the bus (the command timeout is still checked);
+  # what arrived waits one tick (0.5 ms). Reading and sending are the two costly phases on a
+  # socket bus, so no tick pays for both (the worst-case TET is what bounds the period).
+  rx_on_tx_ticks: false
+  # real time only: no further frame is read in a tick once this much time went into reading
+  # (the first always is); 0 = bounded by max_rx_frames_per_tick alone. A frame costs 4-7 us on
+  # SocketCAN (realtime.md 1.8), 15-30 us on udp_multicast (measured here)
+  rx_budget_s: 2.0e-5
   fail_safe:                       # actuator values applied while the ECU commands time out
     spark_adv_deg: 10.0
     iac_pct: 32.5

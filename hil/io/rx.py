@@ -1,7 +1,8 @@
 """Robust, bounded reception of ECU command frames, for a single-threaded real-time loop.
 
-:class:`CommandReceiver` reads at most ``max_frames`` frames per tick with ``bus.recv(0.0)`` (a
-flood of frames cannot starve the loop: the rest wait for the next tick), rejects and counts bad
+:class:`CommandReceiver` reads at most ``max_frames`` frames per tick with ``bus.recv(0.0)``, and
+in real time stops early once a time budget is spent (a flood of frames cannot starve the loop:
+the rest wait for the next tick; on udp_multicast one frame costs 15-30 us), rejects and counts bad
 frames by reason, keeps the latest valid :class:`Commands` and the time it arrived, and says when
 the ECU has gone silent. No threads, no allocation beyond what python-can itself does.
 
@@ -22,6 +23,7 @@ the drain: a target that stalled while valid commands waited in the queue has no
 
 from __future__ import annotations
 
+import time
 from typing import Final
 
 import can
@@ -93,15 +95,23 @@ class CommandReceiver:
         """True when no valid command arrived within the timeout (or none ever did)."""
         return self._check_timeout(now_ns)
 
-    def drain(self, bus: can.BusABC, now_ns: int, max_frames: int = 8) -> int:
+    def drain(
+        self, bus: can.BusABC, now_ns: int, max_frames: int = 8, budget_ns: int = 0
+    ) -> int:
         """Read up to ``max_frames`` frames without blocking and process them.
 
         :param now_ns: the loop's time (e.g. ``time.perf_counter_ns()`` or virtual time), stored
             as the arrival time of valid frames.
+        :param budget_ns: when > 0, no further frame is read once this much wall time
+            (``perf_counter_ns``) went into the drain; the first frame is always read. 0 (the
+            lockstep clock: virtual time must not depend on the host's speed) bounds by count only.
         :return: the number of frames read.
         """
         n = 0
+        deadline_ns = time.perf_counter_ns() + budget_ns if budget_ns > 0 else 0
         while n < max_frames:
+            if deadline_ns and n and time.perf_counter_ns() >= deadline_ns:
+                break
             try:
                 msg = bus.recv(0.0)
             except (can.CanError, OSError):

@@ -75,6 +75,11 @@ class SensorTransmitter:
                 out.append(i)
         return out
 
+    def due_now(self, now_ns: int) -> bool:
+        """True when some frame is due at ``now_ns`` (and before the first :meth:`due`)."""
+        nxt = self._next_due_ns
+        return nxt is None or now_ns >= min(nxt)
+
     def due_times_ns(self, after_ns: int, before_ns: int) -> list[int]:
         """The distinct times in ``(after_ns, before_ns)`` at which some frame falls due, sorted,
         from the schedule as it stands (nothing is marked due; empty before the first

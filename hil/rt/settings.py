@@ -51,6 +51,8 @@ class RtSettings:
     worst_ticks: int = 10
     command_timeout_s: float = 0.015
     max_rx_frames_per_tick: int = 16
+    rx_on_tx_ticks: bool = False
+    rx_budget_s: float = 2.0e-5
     fail_safe: FailSafe = field(default_factory=FailSafe)
 
     def __post_init__(self) -> None:
@@ -124,6 +126,8 @@ class RtSettings:
                 worst_ticks=int(tree["worst_ticks"]),
                 command_timeout_s=float(tree["command_timeout_s"]),
                 max_rx_frames_per_tick=int(tree["max_rx_frames_per_tick"]),
+                rx_on_tx_ticks=bool(tree["rx_on_tx_ticks"]),
+                rx_budget_s=float(tree["rx_budget_s"]),
                 fail_safe=FailSafe(
                     spark_adv_deg=float(fail["spark_adv_deg"]),
                     iac_pct=float(fail["iac_pct"]),

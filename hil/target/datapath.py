@@ -248,9 +248,17 @@ class DataPath:
             u[lay.U_FUEL_PER_PULSE_KG] = act.fuel_per_pulse_kg(pw_ms)
             u[lay.U_PW_S] = pw_ms * 1e-3
 
-    def service_commands(self, bus: can.BusABC | None, now_ns: int) -> None:
+    def service_commands(
+        self, bus: can.BusABC | None, now_ns: int, *, drain: bool = True, rx_budget_ns: int = 0
+    ) -> None:
         """Drain the command frames (bounded), then drive the actuators: the latest valid command,
-        the fail-safe while the ECU is silent, or the open-loop values when there is no ECU."""
+        the fail-safe while the ECU is silent, or the open-loop values when there is no ECU.
+
+        :param drain: False leaves the bus unread this time (the frames wait in its queue); the
+            command timeout is judged all the same.
+        :param rx_budget_ns: wall-time budget of the drain (0: bounded by count only), see
+            :meth:`CommandReceiver.drain`.
+        """
         t_s = self.step_index * self.dt_s
         if not self.with_ecu or bus is None:
             # open loop: the config's values once, the scenario's actuator inputs when it has any
@@ -259,7 +267,8 @@ class DataPath:
                 self._open_loop_applied = True
             return
         rx = self.receiver
-        rx.drain(bus, now_ns, self.rt.max_rx_frames_per_tick)
+        if drain:
+            rx.drain(bus, now_ns, self.rt.max_rx_frames_per_tick, rx_budget_ns)
         if rx.latest is None or rx.silent(now_ns):
             if not self.fail_safe and rx.latest is not None:
                 self.fail_safe = True

@@ -90,6 +90,7 @@ class TargetWork:
         self._n_events = 0
         self._rx_for_log: list[can.Message] = []
         self.clock = time.perf_counter_ns
+        self._rx_budget_ns = round(dp.rt.rx_budget_s * 1e9)
 
     def tick(self, k: int, n_model_steps: int, stamps: np.ndarray) -> None:
         """Release ``k``: rx, ``n_model_steps`` plant steps, encode, tx, bus log."""
@@ -98,7 +99,10 @@ class TargetWork:
         bus: Any = self.bus if dp.with_ecu else None
         if self.writer is not None and bus is not None:
             bus = _Tap(bus, self.writer)
-        dp.service_commands(bus, now)
+        # reading and sending are the costly phases on a socket bus: by default a tick that
+        # sends does not read (realtime.rx_on_tx_ticks), so no tick pays for both
+        drain = dp.rt.rx_on_tx_ticks or not dp.transmitter.due_now(now)
+        dp.service_commands(bus, now, drain=drain, rx_budget_ns=self._rx_budget_ns)
         stamps[PH_RX] = clock()
         dp.advance(n_model_steps)
         stamps[PH_MODEL] = clock()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -236,3 +237,55 @@ def test_sensor_frames_reach_the_ecu(buses: Any, codec: Codec, db: Any) -> None:
     assert [d["Engine1Counter"] for i, d in got if i == 0x100] == [0, 1, 2]
     assert all(d["EngineSpeed"] == 2516.25 for i, d in got if i == 0x100)
     assert tx.counters["HIL_Engine1"]["sent"] == 3
+
+
+class _SlowBus(can.BusABC):
+    """A bus whose every received frame costs ``cost_ns`` of wall time (as a socket bus's does)."""
+
+    def __init__(self, frames: list[can.Message], cost_ns: int) -> None:
+        super().__init__(channel="slow")
+        self._frames = frames
+        self._cost_ns = cost_ns
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        raise NotImplementedError
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        end = time.perf_counter_ns() + self._cost_ns
+        while time.perf_counter_ns() < end:
+            pass
+        return (self._frames.pop(0) if self._frames else None), False
+
+
+def test_a_time_budget_bounds_the_drain(codec: Codec, receiver: CommandReceiver) -> None:
+    """Frames at 200 us each against a 300 us budget: the first always, a second started before
+    the budget ran out, never a third (a preempted host only reads fewer)."""
+    frames = [codec.encode_command(CMD, k % 16) for k in range(10)]
+    bus = _SlowBus(list(frames), cost_ns=200_000)
+    try:
+        reads = []
+        while sum(reads) < 10 and len(reads) < 20:
+            reads.append(receiver.drain(bus, len(reads) * MS, max_frames=16, budget_ns=300_000))
+    finally:
+        bus.shutdown()
+    assert sum(reads) == 10
+    assert all(1 <= n <= 2 for n in reads), reads
+    assert receiver.counters["ECU_Command"]["accepted"] == 10
+    # without a budget the count alone bounds it
+    bus = _SlowBus(list(frames), cost_ns=1_000)
+    try:
+        assert receiver.drain(bus, 30 * MS, max_frames=16) == 10
+    finally:
+        bus.shutdown()
+
+
+def test_due_now_follows_the_schedule(codec: Codec) -> None:
+    tx = SensorTransmitter(codec)
+    assert tx.due_now(0)  # before the first due(): everything is
+    tx.due(0)
+    assert not tx.due_now(500_000)
+    assert not tx.due_now(2_499_999)
+    assert tx.due_now(2_500_000)  # HIL_Engine2's offset
+    tx.due(2_500_000)
+    assert not tx.due_now(4_999_999)
+    assert tx.due_now(5 * MS)

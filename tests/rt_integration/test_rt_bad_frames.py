@@ -160,8 +160,9 @@ class DrainProbe:
         self.calls = 0
         self._orig = CommandReceiver.drain
 
-    def __call__(self, rx: CommandReceiver, bus: can.BusABC, now_ns: int, max_frames: int = 8) -> int:
-        n = self._orig(rx, bus, now_ns, max_frames)
+    def __call__(self, rx: CommandReceiver, bus: can.BusABC, now_ns: int, max_frames: int = 8,
+                 budget_ns: int = 0) -> int:
+        n = self._orig(rx, bus, now_ns, max_frames, budget_ns)
         if self.channel not in str(getattr(bus, "channel_info", "")):
             return n  # the warm-up's throw-away bus
         i = self.calls
@@ -172,10 +173,21 @@ class DrainProbe:
         return n
 
 
+#: the count bound alone (every tick reads, no time budget), and the defaults (sending ticks do
+#: not read; a 20 us budget, which on the virtual bus stops a drain after a few frames)
+FLOOD_SETTINGS = {
+    "count": ("realtime.rx_on_tx_ticks=true", "realtime.rx_budget_s=0"),
+    "default": (),
+}
+
+
 @pytest.mark.slow
-def test_flood_drained_in_bounds(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("settings", sorted(FLOOD_SETTINGS))
+def test_flood_drained_in_bounds(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch, settings: str
+) -> None:
     """5000 frames sent as fast as possible while target and ECU run: bounded drain, no crash."""
-    cfg = rt_config()
+    cfg = rt_config(*FLOOD_SETTINGS[settings])
     channel = new_channel("flood")
     probe = DrainProbe(channel)
 
@@ -212,17 +224,28 @@ def test_flood_drained_in_bounds(tmp_path: Any, monkeypatch: pytest.MonkeyPatch)
     # the bound of the config reaches the receiver, and no drain took more
     assert bound == 16
     assert np.all(probe.bound[: n.shape[0]] == bound)
-    assert n.max() == bound
+    assert n.max() <= bound
     # the flood was real: it outran the drain, which stayed at its bound for many ticks (an
     # in-process sender shares the GIL with the loop, so 5000 frames take ~0.3 s to send and
-    # the backlog builds in bursts: measured 184 ticks at the bound)
-    assert (n == bound).sum() >= 50
+    # the backlog builds in bursts: measured 184 ticks at the bound); with the time budget the
+    # drains stop after a few frames (measured: 3-6 at 2-5 us a frame) and more ticks share it
+    if settings == "count":
+        assert n.max() == bound
+        assert (n == bound).sum() >= 50
+    else:
+        assert (n >= 2).sum() >= 50
     # every flood frame was read and counted (the backlog clears in ~0.16 s)
     assert report["can"]["rx"]["unknown"]["unknown_id"] == N_FLOOD
     assert n.sum() == pytest.approx(N_FLOOD + report["can"]["rx"]["ECU_Command"]["received"], abs=0)
-    # the loop kept its period: one drain per executed tick, overruns bounded (generous)
+    # the loop kept its period: one drain per executed tick (by default: per tick that sent
+    # nothing), overruns bounded (generous)
     ticks = report["run"]["ticks_executed"]
-    assert probe.calls == ticks
+    if settings == "count":
+        assert probe.calls == ticks
+    else:
+        tx = report["can"]["tx"]
+        sending_ticks = tx["HIL_Engine1"]["due"] + tx["HIL_Engine2"]["due"]
+        assert probe.calls == ticks - sending_ticks
     assert ticks >= 0.9 * 1.5 / PERIOD_S
     assert report["counters"]["overrun_count"] <= 0.02 * ticks
     assert report["run"]["stop_reason"] == "duration"
