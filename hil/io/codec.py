@@ -3,8 +3,9 @@
 Everything that can be done once is done in :class:`Codec`'s constructor, the cantools way: the
 frames the HIL sends (name, id, period from ``GenMsgCycleTime``, a preallocated ``can.Message``,
 which raw value goes into which signal) and the command frames it accepts. In the loop,
-:meth:`Codec.encode_sensor_frame` encodes raw values with ``scaling=False, strict=False`` into the
-preallocated message's data in place; range checks live in the tests, not in the 0.5 ms tick
+:meth:`Codec.encode_sensor_frame` packs the raw values (unscaled, saturated at each signal's
+range) with the precompiled table of :mod:`hil.io.pack_kernel` into the preallocated message's
+data in place; the comparison with cantools' bytes lives in the tests, not in the 0.5 ms tick
 (realtime.md section 4, Encoding).
 """
 
@@ -21,9 +22,10 @@ import numpy.typing as npt
 from cantools.database.can import Database, Message
 
 from hil.canpack import FramePacker
-from hil.errors import DecodeError, EncodeError
+from hil.errors import DbcError, DecodeError, EncodeError
 from hil.io.actuators import Commands
 from hil.io.contract import COMMAND_SIGNALS, ECU, HIL, check_resolution, counter_signal
+from hil.io.pack_kernel import N_COLS, pack_raw
 from hil.io.sensor_kernel import SIGNAL_NAMES
 
 NS_PER_MS: Final = 1_000_000
@@ -59,6 +61,11 @@ class TxFrame:
     #: signal name -> index into ``raw``
     slot: dict[str, int] = field(default_factory=dict)
     counter_value: int = 0
+    #: the sensor signals' packing table for :func:`hil.io.pack_kernel.pack_raw`
+    table: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, N_COLS), np.int64))
+    #: start bit and mask of the alive counter (0, 0 without one)
+    counter_shift: int = 0
+    counter_mask: int = 0
 
 
 @dataclass
@@ -86,6 +93,16 @@ def _tx_frame(message: Message, signals: tuple[tuple[str, int, int], ...]) -> Tx
         dlc=message.length,
         is_rx=False,  # a frame the HIL transmits (bus logs show it as Tx)
     )
+    by_name = {sig.name: sig for sig in message.signals}
+    table = np.array(
+        [[index, by_name[name].start, (1 << by_name[name].length) - 1, hi]
+         for name, index, hi in signals],
+        dtype=np.int64,
+    ).reshape(-1, N_COLS)
+    for name, _, _ in signals:  # (FramePacker below rejects big-endian and float signals)
+        if by_name[name].is_signed:
+            raise DbcError(f"signal {name!r} of message {message.name!r}: a sensor signal carries "
+                           "an unsigned raw value (ADC count or LSB multiple), got a signed one")
     return TxFrame(
         name=message.name,
         frame_id=message.frame_id,
@@ -97,6 +114,9 @@ def _tx_frame(message: Message, signals: tuple[tuple[str, int, int], ...]) -> Tx
         packer=FramePacker(message, [sig.name for sig in message.signals]),
         raw=[0] * len(message.signals),
         slot={sig.name: i for i, sig in enumerate(message.signals)},
+        table=table,
+        counter_shift=counter.start if counter else 0,
+        counter_mask=(1 << counter.length) - 1 if counter else 0,
     )
 
 
@@ -170,18 +190,19 @@ class Codec:
         """Encode sensor frame ``index`` from the raw values ``counts`` (int64[N_C], index C_*
         of :mod:`hil.io.sensor_kernel`, as :meth:`SensorModel.sample` fills it).
 
-        Raw values beyond a signal's bit length saturate at its largest value; the frame's alive
-        counter advances by one. Returns the frame's preallocated message, updated in place.
-
-        :raises EncodeError: re-raised from cantools.
+        Raw values beyond a signal's bit length saturate at its largest value (and at 0 below);
+        the frame's alive counter advances by one. Returns the frame's preallocated message,
+        updated in place. Never raises for int64 counts: the packing table was checked against
+        the DBC when the codec was built.
         """
         frame = self.sensor_frames[index]
-        values = counts.tolist()  # python ints: numpy scalars are slower in int arithmetic
-        raw, slot = frame.raw, frame.slot
-        for name, i, hi in frame.signals:
-            v = values[i]
-            raw[slot[name]] = hi if v > hi else (v if v > 0 else 0)
-        return self._encode(frame)
+        raw = int(pack_raw(counts, frame.table))
+        if frame.counter is not None:
+            raw |= (frame.counter_value & frame.counter_mask) << frame.counter_shift
+            frame.counter_value = (frame.counter_value + 1) & 0xF
+        msg = frame.message
+        msg.data[:] = raw.to_bytes(frame.dbc.length, "little")
+        return msg
 
     def encode_status(
         self, tick_count: int, overrun_count: int, fail_safe: bool, stalled: bool, rejected: int

@@ -82,6 +82,18 @@ SIGNAL_NAMES: Final = (
     "AmbientTemp",
 )
 
+#: the measured values the log keeps (as the ECU decodes them), index M_*
+M_MAP_KPA: Final = 0  # ManifoldPressure
+M_MAF_G_S: Final = 1  # MassAirFlow
+M_SPEED_RPM: Final = 2  # EngineSpeed
+M_TPS_DEG: Final = 3  # ThrottlePosition
+M_EGO_V: Final = 4  # EgoVoltage
+N_M: Final = 5
+#: the DBC signal of each measured value, index M_*
+MEASURED_SIGNALS: Final = (
+    "ManifoldPressure", "MassAirFlow", "EngineSpeed", "ThrottlePosition", "EgoVoltage"
+)
+
 #: ADC channels: the noise vector has one entry per channel, in this order (N_ADC entries)
 A_MAP: Final = 0
 A_BARO: Final = 1
@@ -343,3 +355,26 @@ def sensor_reset_packed(ss: F64Array, sp_a: F64Array, y: F64Array) -> None:
 def adc_counts_packed(ss: F64Array, sp_a: F64Array, noise_lsb: F64Array, counts: I64Array) -> None:
     """:func:`adc_counts` with the parameters as a float64 array."""
     adc_counts(ss, params_from_array(sp_a), noise_lsb, counts)
+
+
+@njit(cache=True)
+def measured_values(counts: I64Array, sp: SensorParams, out: F64Array) -> None:
+    """The raw values as the ECU decodes them (DBC factor and offset), index M_*: MAP kPa, MAF g/s,
+    speed rpm, TPS deg, EGO V. The same float operations as :meth:`SensorModel.values`."""
+    out[M_MAP_KPA] = sp.map_p_lo_kpa + (counts[C_MAP] * sp.q_map_v - sp.map_v_lo_v) / sp.map_v_per_kpa
+    out[M_MAF_G_S] = counts[C_MAF] * sp.maf_lsb_g_s
+    out[M_SPEED_RPM] = counts[C_SPEED] * sp.speed_lsb_rpm
+    out[M_TPS_DEG] = (
+        sp.tps_angle_lo_deg + (counts[C_TPS] * sp.q_tps_v - sp.tps_v_lo_v) / sp.tps_v_per_deg
+    )
+    out[M_EGO_V] = counts[C_EGO] * sp.q_ego_v
+
+
+@njit(cache=True)
+def adc_sample_packed(
+    ss: F64Array, sp_a: F64Array, noise_lsb: F64Array, counts: I64Array, measured: F64Array
+) -> None:
+    """:func:`adc_counts` and then :func:`measured_values` in one call (the per-frame path)."""
+    sp = params_from_array(sp_a)
+    adc_counts(ss, sp, noise_lsb, counts)
+    measured_values(counts, sp, measured)

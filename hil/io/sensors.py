@@ -135,11 +135,14 @@ class SensorModel:
         self._noise_block = np.zeros((_NOISE_BLOCK, sk.N_ADC))
         self._noise_row = _NOISE_BLOCK
         self._counts = np.zeros(sk.N_C, dtype=np.int64)
+        #: the last sample as the ECU decodes it, index M_* of :mod:`hil.io.sensor_kernel`
+        self.measured: npt.NDArray[np.float64] = np.full(sk.N_M, np.nan)
 
     def reset(self, y: npt.NDArray[np.float64]) -> None:
         """Put every lag at the steady value of the plant outputs ``y`` (float64[N_Y])."""
         sk.sensor_reset_packed(self.state, self.params_array, y)
         self._counts[:] = 0
+        self.measured[:] = np.nan
 
     def step(self, y: npt.NDArray[np.float64], dt_s: float) -> None:
         """Advance the sensors by ``dt_s`` seconds with the plant outputs ``y`` of this step."""
@@ -166,8 +169,8 @@ class SensorModel:
                 self._noise_row = 0
             noise = self._noise_block[self._noise_row]
             self._noise_row += 1
-        sk.adc_counts_packed(self.state if state is None else state, self.params_array, noise,
-                             counts_out)
+        sk.adc_sample_packed(self.state if state is None else state, self.params_array, noise,
+                             counts_out, self.measured)
         self._counts[:] = counts_out
 
     def values(self) -> dict[str, float]:
@@ -199,11 +202,6 @@ class SensorModel:
         """The last sample as the ECU decodes it, without building a dict (the per-tick path):
         ``out[slots[0..4]]`` = ManifoldPressure kPa, MassAirFlow g/s, EngineSpeed rpm,
         ThrottlePosition deg, EgoVoltage V (the same numbers as :meth:`values`)."""
-        p, c = self.params, self._counts
-        out[slots[0]] = p.map_p_lo_kpa + (int(c[sk.C_MAP]) * p.q_map_v - p.map_v_lo_v) / p.map_v_per_kpa
-        out[slots[1]] = int(c[sk.C_MAF]) * p.maf_lsb_g_s
-        out[slots[2]] = int(c[sk.C_SPEED]) * p.speed_lsb_rpm
-        out[slots[3]] = (
-            p.tps_angle_lo_deg + (int(c[sk.C_TPS]) * p.q_tps_v - p.tps_v_lo_v) / p.tps_v_per_deg
-        )
-        out[slots[4]] = int(c[sk.C_EGO]) * p.q_ego_v
+        m = self.measured
+        for i, slot in enumerate(slots):
+            out[slot] = m[i]

@@ -84,13 +84,9 @@ EXTRA_COLUMNS: Final = (
 E_MAP, E_MAF, E_SPEED, E_TPS, E_EGO, E_PW, E_SPARK, E_SOI, E_EGR, E_IAC, E_FAILSAFE = range(11)
 N_EXTRA: Final = len(EXTRA_COLUMNS)
 
-#: where :meth:`SensorModel.measured_into` writes MAP, MAF, speed, TPS and EGO in ``extra``
+#: the ``extra`` column of each measured value (index M_* of :mod:`hil.io.sensor_kernel`)
 _MEAS_SLOTS: Final = (E_MAP, E_MAF, E_SPEED, E_TPS, E_EGO)
-#: the DBC signal logged in each of those columns
-_MEAS_SIGNALS: Final = {
-    "ManifoldPressure": E_MAP, "MassAirFlow": E_MAF, "EngineSpeed": E_SPEED,
-    "ThrottlePosition": E_TPS, "EgoVoltage": E_EGO,
-}
+assert len(_MEAS_SLOTS) == sk.N_M
 
 
 def ns_of(seconds: float) -> int:
@@ -172,12 +168,13 @@ class DataPath:
         #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
         self.events: list[dict[str, Any]] = []
         self._tx_msgs: list[can.Message] = []
-        #: the ``meas_*`` columns each sensor frame carries: the log shows what the ECU was sent
-        self._frame_meas: list[tuple[int, ...]] = [
-            tuple(_MEAS_SIGNALS[name] for name, _, _ in f.signals if name in _MEAS_SIGNALS)
+        #: (extra column, M_* index) of the measured values each sensor frame carries: the
+        #: ``meas_*`` columns show what the ECU was sent
+        self._frame_meas: list[tuple[tuple[int, int], ...]] = [
+            tuple((_MEAS_SLOTS[sk.MEASURED_SIGNALS.index(name)], sk.MEASURED_SIGNALS.index(name))
+                  for name, _, _ in f.signals if name in sk.MEASURED_SIGNALS)
             for f in self.codec.sensor_frames
         ]
-        self._meas = np.full(N_EXTRA, np.nan)
         #: the sensor state at ``_snap_step``, taken by the fused loop (lockstep, see advance)
         self._snap = np.zeros(sk.N_S)
         #: realtime.fail_safe as the actuator model takes it (spark, IAC, EGR, injectors_off)
@@ -348,10 +345,10 @@ class DataPath:
             if i < n_sensor:
                 if not sampled:
                     self.sensors.sample(self._counts, self._snap if snapshot else None)
-                    self.sensors.measured_into(self._meas, _MEAS_SLOTS)
                     sampled = True
-                for slot in self._frame_meas[i]:
-                    self.extra[slot] = self._meas[slot]
+                measured, extra = self.sensors.measured, self.extra
+                for slot, m in self._frame_meas[i]:
+                    extra[slot] = measured[m]
                 out.append(self.codec.encode_sensor_frame(i, self._counts))
             else:
                 out.append(self.codec.encode_status(

@@ -245,3 +245,22 @@ def test_bus_load_below_40_percent(db: Any) -> None:
     assert load["HIL_Engine1"] == pytest.approx(135 * 200 / 500_000, rel=1e-12)
     assert load["total"] == pytest.approx(135 * (200 + 100 + 10 + 200) / 500_000, rel=1e-12)
     assert load["total"] < 0.40  # 13.8 %
+
+
+def test_random_raw_values_pack_as_cantools_does(db: Any, tree: dict[str, Any]) -> None:
+    """The packing kernel against cantools (scaling off) on 2000 random count vectors, negative
+    and oversized values included: the same bytes once each value is saturated to its signal."""
+    codec = Codec(db, tree)
+    rng = np.random.default_rng(11)
+    for _ in range(1000):
+        counts = rng.integers(-300, 70_000, size=sk.N_C).astype(np.int64)
+        for index, frame in enumerate(codec.sensor_frames):
+            counter = frame.counter_value
+            msg = codec.encode_sensor_frame(index, counts)
+            expected = {s.name: 0 for s in frame.dbc.signals}
+            for name, i, hi in frame.signals:
+                expected[name] = min(max(int(counts[i]), 0), hi)
+            assert frame.counter is not None
+            expected[frame.counter] = counter
+            want = frame.dbc.encode(expected, scaling=False, strict=True)
+            assert bytes(msg.data) == want, (frame.name, counts.tolist())
