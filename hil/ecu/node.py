@@ -22,11 +22,13 @@ from typing import Any, Final, cast
 
 import can
 import cantools
+import numpy as np
 from cantools.database.can import Database, Message, Signal
 
 from hil.canpack import FramePacker
+from hil.ecu import layout as lay
 from hil.ecu.calibration import EcuCalibration
-from hil.ecu.controller import ReferenceEcu
+from hil.ecu.controller import ReferenceEcu, outputs_from_array
 from hil.ecu.signals import EcuInputs, EcuOutputs
 from hil.errors import DbcError
 from hil.resources import default_dbc_path
@@ -153,8 +155,11 @@ class EcuNode:
         # the DBC's range of every command signal: the controller's clamps are its own, these
         # keep the frame encodable whatever the calibration says
         sigs = {sig.name: sig for sig in self._command.signals}
-        self._cmd_fields = tuple(EcuOutputs._fields.index(f) for f in COMMAND_SIGNALS.values())
-        self._cmd_limits = tuple(_limits(sigs[n]) for n in COMMAND_SIGNALS)
+        # (value slot, outputs slot, low, high) per command signal, for one flat loop per step
+        self._cmd_slots = tuple(
+            (i, EcuOutputs._fields.index(field), *_limits(sigs[name]))
+            for i, (name, field) in enumerate(COMMAND_SIGNALS.items())
+        )
         self._cmd_packer = FramePacker(self._command, [*COMMAND_SIGNALS, ALIVE_SIGNAL])
         self._cmd_values: list[float] = [0.0] * (len(COMMAND_SIGNALS) + 1)
         fields = EcuInputs._fields
@@ -162,8 +167,6 @@ class EcuNode:
                                            [fields.index(f) for f in ENGINE1_SIGNALS.values()])
         self._engine2_packer = FramePacker(self._engine2, list(ENGINE2_SIGNALS),
                                            [fields.index(f) for f in ENGINE2_SIGNALS.values()])
-        self._age1 = fields.index("engine1_age_s")
-        self._age2 = fields.index("engine2_age_s")
         self._frame = can.Message(
             arbitration_id=self._command.frame_id,
             is_extended_id=self._command.is_extended_frame,
@@ -171,15 +174,18 @@ class EcuNode:
             data=bytearray(self._command.length),
         )
         self._alive = 0
-        #: the latest sensor values, in EcuInputs field order
-        self._latest: list[float] = list(EcuInputs())
+        #: the latest sensor values, in EcuInputs field order (``I_*``): the decoders write into
+        #: it and the controller reads it as it is, so a step copies nothing
+        self._latest = np.array(EcuInputs(), dtype=np.float64)
+        # FramePacker.decode_into only assigns out[position] = value, which an array takes as a
+        # list does (its hint says list[float]; hil.canpack is shared with the HIL side)
+        self._decode_out = cast(list[float], self._latest)
         self._engine1_t_s = -math.inf
         self._engine2_t_s = -math.inf
         self._now_s = 0.0
         #: latest HIL_Status values (TickCount, FailSafeActive, ...), empty before the first
         self.hil_status: dict[str, float] = {}
-        #: the outputs of the latest step (None before the first)
-        self.last_outputs: EcuOutputs | None = None
+        self._stepped = False
         #: frame counters: received (known), ignored (unknown id, remote or error frame),
         #: rejected (known id that failed to decode, e.g. too short), sent
         self.counts: dict[str, int] = {"received": 0, "ignored": 0, "rejected": 0, "sent": 0}
@@ -197,13 +203,13 @@ class EcuNode:
         arrival_s = self._now_s if t_s is None else t_s
         ident = msg.arbitration_id
         if ident == self._engine1.frame_id and not msg.is_extended_id:
-            if self._engine1_packer.decode_into(msg.data, self._latest):
+            if self._engine1_packer.decode_into(msg.data, self._decode_out):
                 self._engine1_t_s = arrival_s
                 self.counts["received"] += 1
             else:
                 self.counts["rejected"] += 1
         elif ident == self._engine2.frame_id and not msg.is_extended_id:
-            if self._engine2_packer.decode_into(msg.data, self._latest):
+            if self._engine2_packer.decode_into(msg.data, self._decode_out):
                 self._engine2_t_s = arrival_s
                 self.counts["received"] += 1
             else:
@@ -224,9 +230,15 @@ class EcuNode:
     def inputs(self, t_s: float) -> EcuInputs:
         """The latest sensor values as controller inputs, with the frame ages at ``t_s``."""
         latest = self._latest
-        latest[self._age1] = t_s - self._engine1_t_s
-        latest[self._age2] = t_s - self._engine2_t_s
-        return EcuInputs._make(latest)
+        latest[lay.I_ENGINE1_AGE_S] = t_s - self._engine1_t_s
+        latest[lay.I_ENGINE2_AGE_S] = t_s - self._engine2_t_s
+        return EcuInputs._make(latest.tolist())
+
+    @property
+    def last_outputs(self) -> EcuOutputs | None:
+        """The outputs of the latest step (None before the first), built when asked for: the
+        per-step path keeps them as the controller's outputs array only."""
+        return outputs_from_array(self.ecu.out) if self._stepped else None
 
     def step(self, t_s: float) -> can.Message:
         """Run the controller on the latest inputs and return the encoded ECU_Command frame.
@@ -236,11 +248,15 @@ class EcuNode:
         then increments by one, mod 16. Each command is clamped to its DBC range first.
         """
         self._now_s = t_s
-        out = self.ecu.step(self.inputs(t_s), t_s)
-        self.last_outputs = out
+        latest = self._latest
+        latest[lay.I_ENGINE1_AGE_S] = t_s - self._engine1_t_s
+        latest[lay.I_ENGINE2_AGE_S] = t_s - self._engine2_t_s
+        # one tolist() gives Python floats: cheaper than indexing the array five times, and the
+        # encoder then sees exactly the values it saw before the controller became a kernel
+        out = self.ecu.step_into(latest, t_s).tolist()
+        self._stepped = True
         values = self._cmd_values
-        for i, (field, (lo, hi)) in enumerate(zip(self._cmd_fields, self._cmd_limits,
-                                                  strict=True)):
+        for i, field, lo, hi in self._cmd_slots:
             value = out[field]
             values[i] = lo if not value >= lo else (hi if value > hi else value)
         values[-1] = self._alive

@@ -248,3 +248,103 @@ def test_lookup1d_matches_hil_lookup(cal: EcuCalibration, table_id: int) -> None
     xs = [*table.x, *rng.uniform(-10.0, 150.0, 500).tolist(), -0.0, math.inf, -math.inf]
     for x in xs:
         assert _bits([lookup1d(tables, offsets, table_id, x)]) == _bits([table(x)]), x
+
+
+# ---- EcuNode: the same ECU_Command bytes as the Python controller with the former encoding ------
+def _frame_data(message: Any, values: dict[str, float], rng: np.random.Generator) -> bytes:
+    """The frame's bytes for physical ``values`` (raw counts clipped to the signal's bits; a NaN, or
+    now and then any signal, becomes a random count), packed by hand from the DBC layout."""
+    raw = 0
+    for sig in message.signals:
+        top = (1 << sig.length) - 1
+        value = values.get(sig.name, 0.0)
+        if math.isnan(value) or rng.random() < 0.01:
+            count = int(rng.integers(top + 1))
+        else:
+            count = min(max(round((value - sig.offset) / sig.scale), 0), top) \
+                if math.isfinite(value) else (top if value > 0 else 0)
+        raw |= count << sig.start
+    return raw.to_bytes(message.length, "little")
+
+
+class _FormerNode:
+    """What EcuNode.step did before the kernel: cantools-decoded inputs, the Python controller,
+    each command clamped to its DBC range, FramePacker encoding, the alive counter."""
+
+    def __init__(self, db: Any, cal: EcuCalibration) -> None:
+        from hil.canpack import FramePacker
+        from hil.ecu.node import ALIVE_SIGNAL, COMMAND_SIGNALS, ENGINE1_SIGNALS, ENGINE2_SIGNALS
+
+        self.ecu = PythonEcu(cal)
+        self.signals = {**ENGINE1_SIGNALS, **ENGINE2_SIGNALS}
+        self.command = db.get_message_by_name("ECU_Command")
+        sigs = {s.name: s for s in self.command.signals}
+        self.fields = [(f, float(sigs[n].minimum), float(sigs[n].maximum))
+                       for n, f in COMMAND_SIGNALS.items()]
+        self.packer = FramePacker(self.command, [*COMMAND_SIGNALS, ALIVE_SIGNAL])
+        self.latest = EcuInputs()._asdict()
+        self.arrival = {1: -math.inf, 2: -math.inf}
+        self.alive = 0
+        self.last: EcuOutputs | None = None
+
+    def on_frame(self, message: Any, data: bytes, which: int, t_s: float) -> None:
+        decoded = message.decode(data, decode_choices=False)
+        for name, value in decoded.items():
+            if name in self.signals:
+                self.latest[self.signals[name]] = float(value)
+        self.arrival[which] = t_s
+
+    def step(self, t_s: float) -> bytes:
+        inputs = EcuInputs(**{**self.latest, "engine1_age_s": t_s - self.arrival[1],
+                              "engine2_age_s": t_s - self.arrival[2]})
+        out = self.last = self.ecu.step(inputs, t_s)
+        values: list[float] = []
+        for field, lo, hi in self.fields:
+            value = getattr(out, field)
+            values.append(lo if not value >= lo else (hi if value > hi else value))
+        values.append(self.alive)
+        self.alive = (self.alive + 1) & 0xF
+        return bytes(self.packer.encode(values))
+
+
+@pytest.mark.parametrize("variant", ["ams-transient-ego", "sd-transient-ego-egr",
+                                     "ams-table-egr-ego"])
+def test_node_frames_match_former_encoding(default_tree: dict[str, Any], db: Any,
+                                           variant: str) -> None:
+    import can
+
+    from hil.ecu import EcuNode
+
+    cal = _variant(default_tree, **VARIANTS[variant])
+    node, former = EcuNode(db, cal), _FormerNode(db, cal)
+    engine1, engine2 = db.get_message_by_name("HIL_Engine1"), db.get_message_by_name("HIL_Engine2")
+    rng = np.random.default_rng(7)
+    faults: set[int] = set()
+    pulses = 0
+    names1 = {"EngineSpeed": "speed_rpm", "ManifoldPressure": "map_kpa", "MassAirFlow": "maf_g_s",
+              "ThrottlePosition": "throttle_deg", "MafSensorVoltage": "maf_v"}
+    names2 = {"EgoVoltage": "ego_v", "ManifoldTemp": "manifold_temp_degc",
+              "CoolantTemp": "coolant_temp_degc", "AmbientTemp": "ambient_temp_degc",
+              "BaroPressure": "baro_kpa"}
+    for k, (inputs, t_s) in enumerate(input_sequence(11, n=2000)):
+        phys = inputs._asdict()
+        # HIL_Engine1 every step and HIL_Engine2 every other, with gaps (stale) and short frames
+        for which, message, names, every in ((1, engine1, names1, 1), (2, engine2, names2, 2)):
+            if k % every or rng.random() < 0.03 or (400 <= k < 430 and which == 1):
+                continue
+            data = _frame_data(message, {s: phys[f] for s, f in names.items()}, rng)
+            if rng.random() < 0.01:
+                data = data[:3]  # too short: rejected by both
+            else:
+                former.on_frame(message, data, which, t_s)
+            node.on_frame(can.Message(arbitration_id=message.frame_id, is_extended_id=False,
+                                      data=data), t_s)
+        want = former.step(t_s)
+        got = bytes(node.step(t_s).data)
+        assert got == want, f"{variant}, step {k}, t={t_s!r}: {got.hex()} != {want.hex()}"
+        assert node.last_outputs is not None and former.last is not None
+        assert_same(node.last_outputs, former.last, f"{variant}, step {k}")
+        faults.add(node.last_outputs.faults)
+        pulses += node.last_outputs.pulse_width_ms > 0.0
+    # stale frames, implausible counts and injection all occurred
+    assert {0b01, 0b10} <= {f & 0b11 for f in faults} and max(faults) > 0b11 and pulses > 500
