@@ -13,9 +13,11 @@ with other layouts is rejected with a :class:`hil.errors.DbcError` naming the si
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import MutableSequence, Sequence
 from typing import NamedTuple
 
+import numpy as np
+import numpy.typing as npt
 from cantools.database.can import Message
 
 from hil.errors import DbcError
@@ -65,7 +67,9 @@ class FramePacker:
                                sig.offset, index))
         self._slots = tuple(slots)
 
-    def decode_into(self, data: bytes | bytearray, out: list[float]) -> bool:
+    def decode_into(
+        self, data: bytes | bytearray, out: MutableSequence[float] | npt.NDArray[np.float64]
+    ) -> bool:
         """Write the scaled values into ``out`` at their indices; False (nothing written) if the
         frame is shorter than the message."""
         if len(data) < self.length:

@@ -177,9 +177,6 @@ class EcuNode:
         #: the latest sensor values, in EcuInputs field order (``I_*``): the decoders write into
         #: it and the controller reads it as it is, so a step copies nothing
         self._latest = np.array(EcuInputs(), dtype=np.float64)
-        # FramePacker.decode_into only assigns out[position] = value, which an array takes as a
-        # list does (its hint says list[float]; hil.canpack is shared with the HIL side)
-        self._decode_out = cast(list[float], self._latest)
         self._engine1_t_s = -math.inf
         self._engine2_t_s = -math.inf
         self._now_s = 0.0
@@ -203,13 +200,13 @@ class EcuNode:
         arrival_s = self._now_s if t_s is None else t_s
         ident = msg.arbitration_id
         if ident == self._engine1.frame_id and not msg.is_extended_id:
-            if self._engine1_packer.decode_into(msg.data, self._decode_out):
+            if self._engine1_packer.decode_into(msg.data, self._latest):
                 self._engine1_t_s = arrival_s
                 self.counts["received"] += 1
             else:
                 self.counts["rejected"] += 1
         elif ident == self._engine2.frame_id and not msg.is_extended_id:
-            if self._engine2_packer.decode_into(msg.data, self._decode_out):
+            if self._engine2_packer.decode_into(msg.data, self._latest):
                 self._engine2_t_s = arrival_s
                 self.counts["received"] += 1
             else:
