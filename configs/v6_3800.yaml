@@ -385,6 +385,12 @@ realtime:
   # (the first always is); 0 = bounded by max_rx_frames_per_tick alone. A frame costs 4-7 us on
   # SocketCAN (realtime.md 1.8), 15-30 us on udp_multicast (measured here)
   rx_budget_s: 2.0e-5
+  # the loop's coarse sleep waits on the bus instead and handles each frame as it arrives (like a
+  # CAN receive interrupt); it stops rx_wait_guard_s before the spin window, so a frame read at
+  # the last moment is done before the release. The tick then drains only what came after.
+  # false: time.sleep, every frame is read by the tick's drain.
+  rx_while_waiting: true
+  rx_wait_guard_s: 5.0e-5
   fail_safe:                       # actuator values applied while the ECU commands time out
     spark_adv_deg: 10.0
     iac_pct: 32.5

@@ -34,6 +34,8 @@ REALTIME: dict[str, Any] = {
     "max_rx_frames_per_tick": Int(1, 10_000),
     "rx_on_tx_ticks": Flag(),
     "rx_budget_s": Num(0.0, 0.01, unit="s"),
+    "rx_while_waiting": Flag(),
+    "rx_wait_guard_s": Num(0.0, 0.01, unit="s"),
     "fail_safe": {
         "spark_adv_deg": Num(-30.0, 70.0, unit="deg BTDC"),
         "iac_pct": Num(0.0, 100.0, unit="%"),

@@ -24,6 +24,7 @@ the drain: a target that stalled while valid commands waited in the queue has no
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Final
 
 import can
@@ -67,6 +68,8 @@ class CommandReceiver:
         self.bus_errors = 0
         #: CAN error frames seen on the bus
         self.error_frames = 0
+        #: frames read by :meth:`receive` (while the loop waited), not by :meth:`drain`
+        self.read_while_waiting = 0
         names = [f.name for f in codec.command_frames.values()]
         #: per frame name: received, accepted and the rejection reasons; plus "unknown"
         self.counters: dict[str, dict[str, int]] = {
@@ -130,6 +133,27 @@ class CommandReceiver:
             self._handle(msg, now_ns)
         self._check_timeout(now_ns)
         return n
+
+    def receive(self, bus: can.BusABC, timeout_s: float, clock: Callable[[], int]) -> bool:
+        """Wait up to ``timeout_s`` for one frame and process it, stamped ``clock()`` on arrival
+        (the real-time loop's wait: frames are handled as they come instead of in the tick).
+
+        :return: True when a frame was read (call again), False on a timeout or a receive
+            error (counted in :attr:`bus_errors`; the caller stops waiting on the bus).
+        """
+        try:
+            msg = bus.recv(timeout_s)
+        except (can.CanError, OSError):
+            self.bus_errors += 1
+            return False
+        if msg is None:
+            return False
+        self.read_while_waiting += 1
+        if msg.is_error_frame:
+            self.error_frames += 1
+        elif not msg.is_remote_frame:
+            self._handle(msg, clock())
+        return True
 
     def _handle(self, msg: can.Message, now_ns: int) -> None:
         frame = self.codec.command_frames.get(msg.arbitration_id)

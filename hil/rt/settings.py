@@ -53,6 +53,8 @@ class RtSettings:
     max_rx_frames_per_tick: int = 16
     rx_on_tx_ticks: bool = False
     rx_budget_s: float = 2.0e-5
+    rx_while_waiting: bool = True
+    rx_wait_guard_s: float = 5.0e-5
     fail_safe: FailSafe = field(default_factory=FailSafe)
 
     def __post_init__(self) -> None:
@@ -128,6 +130,8 @@ class RtSettings:
                 max_rx_frames_per_tick=int(tree["max_rx_frames_per_tick"]),
                 rx_on_tx_ticks=bool(tree["rx_on_tx_ticks"]),
                 rx_budget_s=float(tree["rx_budget_s"]),
+                rx_while_waiting=bool(tree["rx_while_waiting"]),
+                rx_wait_guard_s=float(tree["rx_wait_guard_s"]),
                 fail_safe=FailSafe(
                     spark_adv_deg=float(fail["spark_adv_deg"]),
                     iac_pct=float(fail["iac_pct"]),

@@ -386,6 +386,7 @@ class DataPath:
             "command_timeouts": self.receiver.timeouts,
             "rx_bus_errors": self.receiver.bus_errors,
             "rx_error_frames": self.receiver.error_frames,
+            "rx_read_while_waiting": self.receiver.read_while_waiting,
             "fail_safe_entries": self.fail_safe_entries,
             "clamped_commands": dict(self.actuators.clamped),
         }

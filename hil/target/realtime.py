@@ -2,7 +2,11 @@
 
 One tick (design.md section 2): drain the command frames (bounded) -> actuators -> plant step(s)
 -> sensors -> ADC -> encode the frames that are due -> send -> (bus log) -> wait. Sensor frames go
-out from the loop itself at their DBC periods; there are no threads and no periodic tasks. The
+out from the loop itself at their DBC periods; there are no threads and no periodic tasks. While
+the loop waits for the next release it waits on the bus (:meth:`TargetWork.wait`) and handles the
+ECU's frames as they arrive, as a CAN receive interrupt would, so a tick does not pay for
+reading (on a socket bus 15-40 us a frame); what arrives in the last part of the wait is left to
+the tick's bounded drain. The
 scheduler (:mod:`hil.rt.scheduler`) owns the clock, the overrun policy and the per-tick record;
 this module owns the work of a tick and the run around it (bus, logs, report).
 """
@@ -91,6 +95,26 @@ class TargetWork:
         self._rx_for_log: list[can.Message] = []
         self.clock = time.perf_counter_ns
         self._rx_budget_ns = round(dp.rt.rx_budget_s * 1e9)
+        self._rx_guard_ns = round(dp.rt.rx_wait_guard_s * 1e9)
+        self.sleep = time.sleep
+
+    def wait(self, seconds: float) -> None:
+        """The loop's coarse sleep (``realtime.rx_while_waiting``): wait on the bus and handle
+        each command frame as it arrives, until ``rx_wait_guard_s`` before the end, then sleep
+        the rest. Without an ECU, or with the setting off, a plain sleep."""
+        clock = self.clock
+        end = clock() + round(seconds * 1e9)
+        dp = self.dp
+        if dp.with_ecu and dp.rt.rx_while_waiting:
+            stop = end - self._rx_guard_ns
+            bus: Any = self.bus if self.writer is None else _Tap(self.bus, self.writer)
+            receive = dp.receiver.receive
+            now = clock()
+            while now < stop and receive(bus, (stop - now) * 1e-9, clock):
+                now = clock()
+        rest = end - clock()
+        if rest > 0:
+            self.sleep(rest * 1e-9)
 
     def tick(self, k: int, n_model_steps: int, stamps: np.ndarray) -> None:
         """Release ``k``: rx, ``n_model_steps`` plant steps, encode, tx, bus log."""
@@ -223,7 +247,7 @@ def run_target(
         Path(options.bus_log).parent.mkdir(parents=True, exist_ok=True)
         writer = can.Logger(options.bus_log)
     work = TargetWork(dp, bus, writer)
-    loop = RealTimeLoop(settings, work)
+    loop = RealTimeLoop(settings, work, sleep=work.wait)
     if stop_flag is not None:
         loop.stop_flag = stop_flag
     work.loop = loop

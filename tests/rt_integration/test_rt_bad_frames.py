@@ -173,10 +173,12 @@ class DrainProbe:
         return n
 
 
-#: the count bound alone (every tick reads, no time budget), and the defaults (sending ticks do
-#: not read; a 20 us budget, which on the virtual bus stops a drain after a few frames)
+#: the count bound alone (only the tick reads, every tick, no time budget), and the defaults
+#: (the loop's wait reads frames as they come; a tick that sends does not read; a 20 us budget,
+#: which on the virtual bus stops a drain after a few frames)
 FLOOD_SETTINGS = {
-    "count": ("realtime.rx_on_tx_ticks=true", "realtime.rx_budget_s=0"),
+    "count": ("realtime.rx_while_waiting=false", "realtime.rx_on_tx_ticks=true",
+              "realtime.rx_budget_s=0"),
     "default": (),
 }
 
@@ -229,14 +231,19 @@ def test_flood_drained_in_bounds(
     # in-process sender shares the GIL with the loop, so 5000 frames take ~0.3 s to send and
     # the backlog builds in bursts: measured 184 ticks at the bound); with the time budget the
     # drains stop after a few frames (measured: 3-6 at 2-5 us a frame) and more ticks share it
+    waited = report["can"]["rx_read_while_waiting"]
     if settings == "count":
         assert n.max() == bound
         assert (n == bound).sum() >= 50
+        assert waited == 0
     else:
-        assert (n >= 2).sum() >= 50
+        # most of the flood is read while the loop waits (it stops 150 us before each release),
+        # the rest by the ticks' drains
+        assert waited > N_FLOOD / 2
+        assert (n >= 2).sum() >= 10
     # every flood frame was read and counted (the backlog clears in ~0.16 s)
     assert report["can"]["rx"]["unknown"]["unknown_id"] == N_FLOOD
-    assert n.sum() == pytest.approx(N_FLOOD + report["can"]["rx"]["ECU_Command"]["received"], abs=0)
+    assert n.sum() + waited == N_FLOOD + report["can"]["rx"]["ECU_Command"]["received"]
     # the loop kept its period: one drain per executed tick (by default: per tick that sent
     # nothing), overruns bounded (generous)
     ticks = report["run"]["ticks_executed"]
