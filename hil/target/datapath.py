@@ -164,6 +164,8 @@ class DataPath:
         self.fail_safe = with_ecu
         self.fail_safe_entries = 0
         self._open_loop_applied = False
+        #: the command whose actuator values are in u (None: fail-safe or open-loop values)
+        self._applied: Commands | None = None
         self.stalled_at_s: float | None = None
         #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
         self.events: list[dict[str, Any]] = []
@@ -213,6 +215,7 @@ class DataPath:
         self.fail_safe_entries = 0
         self.extra[E_FAILSAFE] = 1.0 if self.with_ecu else 0.0
         self._open_loop_applied = False
+        self._applied = None
         self.receiver = CommandReceiver(self.codec, self.actuators, self.rt.command_timeout_s)
         self.transmitter = SensorTransmitter(self.codec)
         self.actuators.clamped = dict.fromkeys(self.actuators.clamped, 0)
@@ -275,6 +278,7 @@ class DataPath:
                     "fail_safe_entered", f"fail-safe entered at t = {t_s:.4f} s (no valid ECU command)"
                 )
             self.actuators.apply_fail_safe(self.u, self._fail_safe_cfg)
+            self._applied = None
             return
         if self.fail_safe:
             self.fail_safe = False
@@ -284,7 +288,10 @@ class DataPath:
             else:
                 self._event("ecu_online", f"first valid ECU command at t = {t_s:.4f} s")
         cmd = rx.latest
+        if cmd is self._applied and not self.has_actuator_inputs:
+            return  # u and the log columns hold it already (the same command for ~10 ticks)
         self.apply_scenario_inputs(t_s, cmd)
+        self._applied = cmd
         e = self.extra
         e[E_PW], e[E_SPARK], e[E_SOI] = cmd.pulse_width_ms, cmd.spark_adv_deg, cmd.soi_to_ivc_deg
         e[E_EGR], e[E_IAC] = cmd.egr_pct, cmd.iac_pct
