@@ -244,6 +244,10 @@ sensors:                           # spec/model.md F (the paper's sensspec.m); r
 ecu:
   period_s: 0.005                  # controller step (paper deltaT); ECU_Command goes out every step
   fuel_mode: ams                   # ams: MAF/target_af | speed-density: C1*w*eta_v(N,MAP)*MAP/Tman/target_af
+  # real time only: timer = a time-triggered task every period_s on the ECU's own clock (sensor
+  # values up to one period old); frame = step as HIL_Engine1 arrives, as the lockstep clock does
+  # (on the clock 1.5 periods after the last step when it does not come)
+  trigger: timer
   engine:
     displacement_m3: 3.8e-3        # the ECU's copy of Veng (speed-density C1)
     cylinders: 6                   # sequential injection: one pulse per cylinder per cycle

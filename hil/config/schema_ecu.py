@@ -30,6 +30,7 @@ def _range(unit: str, lo: float, hi: float) -> NumList:
 ECU: dict[str, Any] = {
     "period_s": Num(0.0005, 0.1, unit="s"),
     "fuel_mode": Choice(("ams", "speed-density")),
+    "trigger": Choice(("timer", "frame")),
     "engine": {
         "displacement_m3": Num(1e-4, 2e-2, unit="m^3"),
         "cylinders": Int(1, 16),

@@ -111,6 +111,8 @@ class EcuCalibration:
     ego: EgoTrim
     idle: IdleControl
     inputs: InputLimits
+    #: when a real-time ECU steps: "timer" (its own clock) or "frame" (on HIL_Engine1)
+    trigger: str = "timer"
 
     @property
     def speed_density_c1(self) -> float:
@@ -311,6 +313,7 @@ def _build(ecu: Mapping[str, Any]) -> EcuCalibration:
     cal = EcuCalibration(
         period_s=float(ecu["period_s"]),
         fuel_mode=str(ecu["fuel_mode"]),
+        trigger=str(ecu["trigger"]),
         displacement_m3=float(ecu["engine"]["displacement_m3"]),
         cylinders=int(ecu["engine"]["cylinders"]),
         gas_constant_j_kg_k=float(ecu["engine"]["gas_constant_j_kg_k"]),

@@ -4,9 +4,8 @@
 conditioning from raw ADC counts to engineering units *is* the DBC's factor and offset, applied
 by cantools' decode. It keeps the latest value of every sensor signal and the time each frame
 arrived, runs :class:`~hil.ecu.controller.ReferenceEcu` on them, and encodes the commands into one
-preallocated :class:`can.Message`. :meth:`EcuNode.run_realtime` is the ECU as its own process:
-an absolute-deadline loop on ``time.perf_counter_ns`` that waits for its next release inside
-``bus.recv`` (so sensor frames are taken as they arrive) and counts bus errors instead of dying.
+preallocated :class:`can.Message`. :meth:`EcuNode.run_realtime` is the ECU as its own process,
+stepping on its own clock or on HIL_Engine1 (:mod:`hil.ecu.realtime`).
 """
 
 from __future__ import annotations
@@ -14,9 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final, cast
 
@@ -29,6 +26,7 @@ from hil.canpack import FramePacker
 from hil.ecu import layout as lay
 from hil.ecu.calibration import EcuCalibration
 from hil.ecu.controller import ReferenceEcu, outputs_from_array
+from hil.ecu.realtime import RealtimeStats, run_node
 from hil.ecu.signals import EcuInputs, EcuOutputs
 from hil.errors import DbcError
 from hil.resources import default_dbc_path
@@ -103,30 +101,6 @@ def _limits(sig: Signal) -> tuple[float, float]:
     lo = -math.inf if sig.minimum is None else float(sig.minimum)
     hi = math.inf if sig.maximum is None else float(sig.maximum)
     return lo, hi
-
-
-@dataclass
-class RealtimeStats:
-    """What :meth:`EcuNode.run_realtime` did: cycles, missed releases, wake-up latency, bus errors."""
-
-    cycles: int = 0
-    overruns: int = 0  # steps that ended after the next release
-    skipped_releases: int = 0  # releases never started because a step ran past them
-    max_latency_us: float = 0.0  # largest wake-up latency (release -> step start)
-    sum_latency_us: float = 0.0
-    rx_errors: int = 0  # can.CanError raised by bus.recv
-    tx_errors: int = 0  # can.CanError raised by bus.send
-    frames_sent: int = 0
-
-    @property
-    def avg_latency_us(self) -> float:
-        """Mean wake-up latency over all cycles."""
-        return self.sum_latency_us / self.cycles if self.cycles else 0.0
-
-    def __str__(self) -> str:
-        return (f"cycles {self.cycles}, overruns {self.overruns} (skipped {self.skipped_releases}), "
-                f"wake-up latency avg {self.avg_latency_us:.0f} us max {self.max_latency_us:.0f} us, "
-                f"sent {self.frames_sent}, rx errors {self.rx_errors}, tx errors {self.tx_errors}")
 
 
 class EcuNode:
@@ -268,75 +242,32 @@ class EcuNode:
     def run_realtime(
         self, bus: can.BusABC, stop: threading.Event | float, *, duration_s: float | None = None
     ) -> RealtimeStats:
-        """Run the ECU on ``bus`` at ``ecu.period_s`` until ``stop`` is set or has elapsed (s).
+        """Run the ECU on ``bus`` in real time until ``stop`` is set or has elapsed (s), stepping on
+        its own clock or on HIL_Engine1 (``ecu.trigger``); see :mod:`hil.ecu.realtime`.
 
         ``duration_s`` bounds a run that an event stops (whichever comes first).
-
-        Releases are absolute (``t0 + k*period``) on ``time.perf_counter_ns``; between releases the
-        loop waits in ``bus.recv`` and takes sensor frames as they come. The controller time of a
-        step is its release time, so the controller integrates exact periods. A step that ends
-        after the next release skips the missed releases (counted, not replayed: a burst of stale
-        commands is worse than one missing). ``can.CanError`` from ``recv`` or ``send`` is
-        counted and the loop goes on.
         """
-        stats = RealtimeStats()
-        period_ns = round(self.cal.period_s * NANOSECONDS_IN_SECOND)
-        event = stop if isinstance(stop, threading.Event) else None
-        if not isinstance(stop, threading.Event):
-            duration_s = float(stop) if duration_s is None else min(float(stop), duration_s)
-        duration_ns = None if duration_s is None else round(duration_s * NANOSECONDS_IN_SECOND)
-        t0 = time.perf_counter_ns()
-        k = 0
-        while True:
-            release = t0 + k * period_ns
-            self._wait_until(bus, release, t0, stats)
-            if (event is not None and event.is_set()) or (
-                    duration_ns is not None and release - t0 >= duration_ns):
-                break
-            wake = time.perf_counter_ns()
-            latency_us = (wake - release) / 1000.0
-            stats.sum_latency_us += latency_us
-            stats.max_latency_us = max(stats.max_latency_us, latency_us)
-            for _ in range(MAX_DRAIN):  # whatever arrived while we were not in recv
-                msg = self._recv(bus, 0.0, stats)
-                if msg is None:
-                    break
-                self.on_frame(msg, (release - t0) / NANOSECONDS_IN_SECOND)  # age >= 0
-            frame = self.step((release - t0) / NANOSECONDS_IN_SECOND)
-            try:
-                bus.send(frame)
-                stats.frames_sent += 1
-            except can.CanError as err:
-                stats.tx_errors += 1
-                # the frame never left: reuse its alive counter, or the HIL would see a gap
-                self._alive = (self._alive - 1) & 0xF
-                self.counts["sent"] -= 1
-                LOGGER.debug("ECU_Command send failed: %s", err)
-            stats.cycles += 1
-            k += 1
-            next_k = (time.perf_counter_ns() - t0) // period_ns + 1
-            if next_k > k:
-                stats.overruns += 1
-                stats.skipped_releases += next_k - k
-                k = next_k
-        return stats
+        return run_node(self, bus, stop, duration_s=duration_s)
 
-    def _recv(self, bus: can.BusABC, timeout_s: float, stats: RealtimeStats) -> can.Message | None:
+    def send_command(self, bus: can.BusABC, t_s: float, stats: RealtimeStats) -> None:
+        """Step at controller time ``t_s`` and send ECU_Command; a failed send is counted and its
+        alive counter reused (the frame never left, or the HIL would see a gap)."""
+        frame = self.step(t_s)
         try:
-            return bus.recv(timeout=timeout_s)
+            bus.send(frame)
+            stats.frames_sent += 1
         except can.CanError as err:
-            stats.rx_errors += 1
-            LOGGER.debug("recv failed: %s", err)
-            # a broken bus returns at once; do not spin on it
-            time.sleep(min(timeout_s, 0.001))
-            return None
+            stats.tx_errors += 1
+            self._alive = (self._alive - 1) & 0xF
+            self.counts["sent"] -= 1
+            LOGGER.debug("ECU_Command send failed: %s", err)
 
-    def _wait_until(self, bus: can.BusABC, release_ns: int, t0: int, stats: RealtimeStats) -> None:
-        """Wait for ``release_ns`` inside ``bus.recv``, handling every frame that arrives."""
-        while True:
-            remaining = release_ns - time.perf_counter_ns()
-            if remaining <= 0:
-                return
-            msg = self._recv(bus, remaining / NANOSECONDS_IN_SECOND, stats)
-            if msg is not None:
-                self.on_frame(msg, (time.perf_counter_ns() - t0) / NANOSECONDS_IN_SECOND)
+    @property
+    def engine1_frame_id(self) -> int:
+        """Arbitration id of HIL_Engine1 (the frame a frame-triggered ECU steps on)."""
+        return int(self._engine1.frame_id)
+
+    @property
+    def engine1_arrival_s(self) -> float:
+        """Arrival time of the latest decoded HIL_Engine1 on the controller's clock (-inf: none)."""
+        return self._engine1_t_s

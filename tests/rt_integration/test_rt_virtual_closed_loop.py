@@ -169,6 +169,44 @@ def test_realtime_matches_lockstep(tipin_run: dict[str, Any]) -> None:
     assert rel[-1] == pytest.approx(0.0, abs=0.01)
 
 
+@pytest.fixture(scope="module")
+def tipin_run_on_frames(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The same run with the ECU stepping on HIL_Engine1 (``ecu.trigger: frame``)."""
+    tmp = tmp_path_factory.mktemp("tipin_frames")
+    cfg = rt_config("ecu.fuel_mode=ams", "ecu.trigger=frame")
+    channel = new_channel("tipin-frames")
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    ecu = EcuThread(channel, cfg).start()
+    try:
+        report = run_target_in_thread_context(cfg, channel, options(tmp, "paper_tipin", DURATION_S))
+    finally:
+        ecu.kill()
+        sys.setswitchinterval(previous)
+    assert ecu.stats is not None
+    print(f"\nvirtual closed loop, ECU on HIL_Engine1: {figures(report)}; ECU {ecu.stats}")
+    return {"report": report, "log": read_log(tmp / "log.csv"), "ecu": ecu, "cfg": cfg}
+
+
+def test_realtime_on_frames_matches_lockstep_everywhere(tipin_run_on_frames: dict[str, Any]) -> None:
+    """With the ECU stepping on HIL_Engine1, as the lockstep clock steps it, the real-time run
+    differs from the lockstep run only by the transport (the command applies one tick, 0.5 ms,
+    after the frame instead of at once): engine speed within 2 % at every logged sample, the
+    tip-in misfire included (measured: RMS 0.06-0.3 %, max 0.36-1.2 %)."""
+    log, cfg, ecu = tipin_run_on_frames["log"], tipin_run_on_frames["cfg"], tipin_run_on_frames["ecu"]
+    assert ecu.stats.frame_triggered >= 0.9 * DURATION_S / 5e-3
+    ref = simulate(cfg, load_scenario("paper_tipin"), ecu="ams", seed=0, duration_s=DURATION_S)
+    t, rpm = log["time_s"], log["speed_rpm"]
+    keep = t > 0.1
+    ref_at = np.interp(t[keep], ref["time_s"], ref["speed_rpm"])
+    rel = (rpm[keep] - ref_at) / ref_at
+    rms, worst = float(np.sqrt(np.mean(rel**2))), float(np.max(np.abs(rel)))
+    print(f"\nreal time (ECU on HIL_Engine1) vs lockstep: speed RMS rel. error {rms * 100:.3f} %, "
+          f"max {worst * 100:.3f} %")
+    assert worst < 0.02
+    assert rms < 0.005
+
+
 def test_commands_queued_before_the_run_are_not_applied(tmp_path: Path) -> None:
     """The first ticks must not run on commands older than the command timeout.
 
