@@ -97,6 +97,16 @@ class TargetWork:
         self._rx_budget_ns = round(dp.rt.rx_budget_s * 1e9)
         self._rx_guard_ns = round(dp.rt.rx_wait_guard_s * 1e9)
         self.sleep = time.sleep
+        self._tap: _Tap | None = None
+
+    def _reading_bus(self) -> Any:
+        """The bus to read from: itself, or (with a bus log) a tap that also logs what it reads,
+        built once per bus."""
+        if self.writer is None:
+            return self.bus
+        if self._tap is None or self._tap.bus is not self.bus:
+            self._tap = _Tap(self.bus, self.writer)
+        return self._tap
 
     def wait(self, seconds: float) -> None:
         """The loop's coarse sleep (``realtime.rx_while_waiting``): wait on the bus and handle
@@ -107,7 +117,7 @@ class TargetWork:
         dp = self.dp
         if dp.with_ecu and dp.rt.rx_while_waiting:
             stop = end - self._rx_guard_ns
-            bus: Any = self.bus if self.writer is None else _Tap(self.bus, self.writer)
+            bus = self._reading_bus()
             receive = dp.receiver.receive
             now = clock()
             while now < stop and receive(bus, (stop - now) * 1e-9, clock):
@@ -120,9 +130,7 @@ class TargetWork:
         """Release ``k``: rx, ``n_model_steps`` plant steps, encode, tx, bus log."""
         dp, clock = self.dp, self.clock
         now = clock()
-        bus: Any = self.bus if dp.with_ecu else None
-        if self.writer is not None and bus is not None:
-            bus = _Tap(bus, self.writer)
+        bus = self._reading_bus() if dp.with_ecu else None
         # reading and sending are the costly phases on a socket bus: by default a tick that
         # sends does not read (realtime.rx_on_tx_ticks), so no tick pays for both
         drain = dp.rt.rx_on_tx_ticks or not dp.transmitter.due_now(now)
@@ -154,11 +162,11 @@ class _Tap:
     """A read-only view of a bus whose ``recv`` also hands every frame to a bus-log writer."""
 
     def __init__(self, bus: can.BusABC, writer: can.Listener) -> None:
-        self._bus = bus
+        self.bus = bus
         self._writer = writer
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
-        msg = self._bus.recv(timeout)
+        msg = self.bus.recv(timeout)
         if msg is not None:
             self._writer.on_message_received(msg)
         return msg
