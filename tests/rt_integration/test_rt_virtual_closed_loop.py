@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import can
 import numpy as np
 import pytest
 
@@ -179,13 +180,29 @@ def tipin_run_on_frames(tmp_path_factory: pytest.TempPathFactory) -> dict[str, A
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     ecu = EcuThread(channel, cfg).start()
     try:
-        report = run_target_in_thread_context(cfg, channel, options(tmp, "paper_tipin", DURATION_S))
+        report = run_target_in_thread_context(
+            cfg, channel, options(tmp, "paper_tipin", DURATION_S, bus_log=str(tmp / "bus.asc")))
     finally:
         ecu.kill()
         sys.setswitchinterval(previous)
     assert ecu.stats is not None
     print(f"\nvirtual closed loop, ECU on HIL_Engine1: {figures(report)}; ECU {ecu.stats}")
-    return {"report": report, "log": read_log(tmp / "log.csv"), "ecu": ecu, "cfg": cfg}
+    return {"report": report, "log": read_log(tmp / "log.csv"), "ecu": ecu, "cfg": cfg,
+            "bus_log": tmp / "bus.asc"}
+
+
+def test_bus_log_holds_the_commands_read_while_waiting(tipin_run_on_frames: dict[str, Any]) -> None:
+    """Commands are read mostly in the loop's wait (``realtime.rx_while_waiting``); the bus log
+    still holds every frame the target read, and every frame it sent."""
+    report = tipin_run_on_frames["report"]
+    frames = list(can.LogReader(str(tipin_run_on_frames["bus_log"])))
+    commands = [m for m in frames if m.arbitration_id == 0x200]
+    engine1 = [m for m in frames if m.arbitration_id == 0x100]
+    rx = report["can"]["rx"]["ECU_Command"]
+    assert report["can"]["rx_read_while_waiting"] > 0.5 * rx["received"]
+    assert len(commands) == rx["received"]
+    assert all(m.is_rx for m in commands) and not any(m.is_rx for m in engine1)
+    assert len(engine1) == report["can"]["tx"]["HIL_Engine1"]["sent"]
 
 
 def test_realtime_on_frames_matches_lockstep_everywhere(tipin_run_on_frames: dict[str, Any]) -> None:
