@@ -125,12 +125,7 @@ class CommandReceiver:
             if msg is None:
                 break
             n += 1
-            if msg.is_error_frame:
-                self.error_frames += 1
-                continue
-            if msg.is_remote_frame:
-                continue
-            self._handle(msg, now_ns)
+            self._take(msg, now_ns)
         self._check_timeout(now_ns)
         return n
 
@@ -149,11 +144,15 @@ class CommandReceiver:
         if msg is None:
             return False
         self.read_while_waiting += 1
+        self._take(msg, clock())
+        return True
+
+    def _take(self, msg: can.Message, now_ns: int) -> None:
+        """Count an error frame, skip a remote frame, handle any other."""
         if msg.is_error_frame:
             self.error_frames += 1
         elif not msg.is_remote_frame:
-            self._handle(msg, clock())
-        return True
+            self._handle(msg, now_ns)
 
     def _handle(self, msg: can.Message, now_ns: int) -> None:
         frame = self.codec.command_frames.get(msg.arbitration_id)
