@@ -36,11 +36,10 @@ def run(args: argparse.Namespace) -> int:
     args.overrides = overrides
     cfg = config_from_args(args)
     config = bus_config(args)
-    print(f"hil ecu: {cfg.get('ecu.fuel_mode')} fuelling every {cfg.get('ecu.period_s') * 1e3:g} ms "
-          f"on {describe_bus(config)}", flush=True)
+    when = ("on each HIL_Engine1" if cfg.get("ecu.trigger") == "frame"
+            else f"every {cfg.get('ecu.period_s') * 1e3:g} ms")
+    print(f"hil ecu: {cfg.get('ecu.fuel_mode')} fuelling {when} on {describe_bus(config)}",
+          flush=True)
     stats = run_ecu_process(cfg, config, duration_s=args.duration)
-    print(f"hil ecu: stopped after {stats.cycles} cycles: {stats.overruns} overruns, "
-          f"{stats.skipped_releases} skipped, wake-up latency avg {stats.avg_latency_us:.0f} us "
-          f"max {stats.max_latency_us:.0f} us, {stats.frames_sent} frames sent, "
-          f"rx errors {stats.rx_errors}, tx errors {stats.tx_errors}", flush=True)
+    print(f"hil ecu: stopped: {stats}", flush=True)
     return 0

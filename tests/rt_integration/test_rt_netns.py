@@ -86,7 +86,7 @@ def test_commands_accepted_no_fail_safe_after_start(netns_run: dict[str, Any]) -
     assert np.all(log["fail_safe"][log["time_s"] > 0.05] == 0.0)
     assert report["run"]["stop_reason"] == "duration"
     # the ECU process ran and said so on its way out
-    assert "stopped after" in netns_run["out"]["ecu.out"]
+    assert "hil ecu: stopped: cycles " in netns_run["out"]["ecu.out"]
 
 
 def test_deadlines_with_the_ecu_in_another_process(netns_run: dict[str, Any]) -> None:
