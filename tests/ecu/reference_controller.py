@@ -2,70 +2,8 @@
 
 Not shipped. :mod:`hil.ecu.kernel` reimplements this step as an njit kernel with the same
 float operations in the same order; ``test_ecu_kernel.py`` checks that the two agree bit for
-bit. The documentation below is the original module's (now in :mod:`hil.ecu.kernel`).
-
-The reference ECU's control algorithms: a pure, deterministic controller with no CAN and no clock.
-
-:class:`ReferenceEcu` is stepped every ``ecu.period_s`` with the latest sensor values
-(:class:`~hil.ecu.signals.EcuInputs`) and the controller time, and returns the actuator commands
-(:class:`~hil.ecu.signals.EcuOutputs`). The same inputs and times always give the same outputs.
-
-One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, output conditioning):
-
-1. **Input conditioning.** Each input is checked against its plausible range
-   (``ecu.inputs.*``); an implausible value sets a fault bit and is clamped into the range. A frame
-   older than ``ecu.inputs.timeout_s`` is stale: without a speed signal there is no fuel; without
-   temperatures the EGO trim stops and speed-density uses a default manifold temperature.
-2. **Fuel.** Air from the air-mass sensor (``ams``) or from speed-density,
-   ``C1*w*eta_v(N, MAP)*MAP/Tman`` (model.md G); desired fuel = air / target_af * EGO multiplier.
-   Optional transient compensation inverts the wall film of Eqs. 2-6 with the ECU's own estimates
-   eps and tau_f: ``mdot_fi = (mdot_f_desired - mdot_fs1_est)/eps``, the film estimate propagated
-   over the ECU period exactly for a held command,
-   ``mdot_fs1 <- mdot_fs1*a + (1 - a)*(1 - eps)*mdot_fi``, ``a = exp(-dt/tau_f)``.
-   In steady state the film holds (1 - eps)*mdot_fi and the command equals the desired fuel; on a
-   step of the desired fuel from f0 to f1 the command jumps to f0 + (f1 - f0)/eps and settles back
-   to f1 with the time constant eps*tau_f.
-3. **EGO trim.** A PI on the switching sensor's rich/lean state: while lean the multiplier ramps up
-   at ``integral_per_s`` and jumps by ``proportional`` (the P term of a sign error); while rich
-   the reverse. With the defaults (0.5 V switch point, 2 % jump, 4 %/s) and injectors flowing
-   10 % more than the ECU believes, lockstep runs settle at a multiplier of ~0.91 (1/1.1 =
-   0.909): at idle a mean port A/F of 14.63 (limit cycle ~13.9-15.2), at 2500 rpm part load
-   14.62 (14.25-14.97) with the EGO swinging 0.26-0.76 V. (A 1 % jump gave a limit cycle too
-   small to swing the sensor below 0.3 V at part load.) Enabled only
-   when warm, running, settled after start and with no throttle transient (the rate of a 50 ms
-   low-pass filtered TPS, so ADC noise is not a transient); otherwise the integrator is frozen
-   (its learned value kept) and the P term dropped.
-4. **Spark** = sigma_MBT(N, MAP) + correction(EGR command), clamped to the ECU's advance limits.
-5. **EGR** from its (N, MAP) schedule (all zero by default: off).
-6. **Idle speed.** At closed throttle (TPS below ``idle.throttle_threshold_deg``) a PI on rpm drives
-   the IAC around a feed-forward position, with the integrator clamped to the output range and
-   conditional integration (it does not integrate further into a saturated output); otherwise the
-   IAC holds ``idle.hold_pct`` (the paper's 52 counts). Default gains, from model.md's idle point
-   (700 rpm, 3.8 g/s, IAC 27 counts, Je = 0.10 kg m^2): the IAC table gives ~0.104 g/s per count
-   = 0.166 g/s per %; indicated torque at idle is ~10.7 N m per g/s at fixed speed, plus ~4 N m per
-   g/s from lower pumping and better efficiency at the higher MAP, so ~2.5 N m per % IAC. At fixed
-   air the torque falls as 1/w (0.57 N m per rad/s) and pumping and friction add ~0.25, so the
-   speed is damped by ~0.82 N m per rad/s: a DC gain of 3.0 rad/s (29 rpm) per % and a time
-   constant Je/0.82 = 0.12 s. The manifold lags with ~0.22 s at 700 rpm (45 ms at 2500 rpm scaled
-   with 1/(w*eta_v)), and the induction-to-power delay of 360 deg is 86 ms. For that plant,
-   kp = 0.05 %/rpm and ki = 0.08 %/(rpm s) would give a crossover near 4 rad/s with ~60 deg of
-   phase margin. In lockstep with the plant (io sensors, 20 N m load step at idle) that was
-   underdamped: the torque also lags through the wall film (the fuel follows the metered air, the
-   port fuel follows the film) and the speed dip lengthens every crank-angle delay. The defaults
-   are therefore kp = 0.04 %/rpm, ki = 0.06 %/(rpm s), integrating only within 300 rpm of the
-   target. The IAC closes at most 10 %/s (a dashpot; opening is immediate): slamming it shut from
-   the 52-count hold position at 1160 rpm cuts the air faster than the wall film can follow, and
-   the engine stalls rich (speed-density, or with transient compensation). Measured in lockstep
-   (AMS, from the 1160 rpm hold-position trim): inside 700 +- 50 rpm 1.6 s after the start, idle
-   693-702 rpm, the 20 N m step dips to ~470 rpm and is back inside +- 50 rpm 1.6 s later, with
-   ~8 % more IAC (the estimate above). A smaller dip needs a load feed-forward (an A/C request
-   signal), not more gain; a spark reserve buys little here, SI(-10 deg) is still 0.975.
-7. **Output conditioning.** Fuel per injection ``m = mdot_fi*4*pi/(w*ncyl)``, pulse width
-   ``m/q_inj + dead time`` or, with ``injector.model: table``, the inverse of the ECU's own
-   injector table (ballistic region included; no pulse when m = 0), limited by
-   ``max_pulse_width_ms`` and by ``max_duty`` of the 720 deg cycle; SOI-to-IVC from the
-   calibration; every command clamped.
-"""
+bit. The algorithms, their order and the tuning are documented there (the module docstring of
+:mod:`hil.ecu.kernel`); only the code is kept here."""
 
 from __future__ import annotations
 
