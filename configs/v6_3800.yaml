@@ -355,6 +355,15 @@ ecu:
     manifold_temp_degc: [-40.0, 150.0]
     coolant_temp_degc: [-40.0, 150.0]
     default_manifold_temp_degc: 27.0   # used for speed-density while ManifoldTemp is faulty or stale
+  # on-board diagnosis (docs/faults.md "Diagnosis"): range checks on every input, MAF against
+  # speed-density, lost HIL frames; debounced DTCs on ECU_Diag; substitutes and limp home. Every
+  # key of hil.ecu.diagnosis_cal.DiagnosisCalibration may be set here (limits, MAP model table)
+  diagnosis:
+    enabled: true
+    debounce_s: 0.1                # a condition must hold this long to set its code
+    heal_s: 1.0                    # ... and be absent this long to heal it
+    plausibility_debounce_s: 1.0   # P0101 (MAF vs speed-density)
+    frame_timeout_s: 0.05          # U1100/U1101: a sensor frame older than this is lost
 
 # --- io: what the target does with the ECU's commands, on either clock (hil/io/policy.py) ---
 # these keys were in realtime: before; they are read from there, with a warning, until the next release

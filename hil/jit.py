@@ -45,6 +45,7 @@ KERNELS: dict[str, float] = {
     "hil.io.sensor_kernel:adc_sample_packed": 2.0,
     "hil.can.layout_kernel:pack": 0.5,
     "hil.ecu.kernel:ecu_step": 7.0,
+    "hil.ecu.diagnosis_kernel:ecu_diag_step": 9.0,
     "hil.rt.record:_record_tick": 1.0,
 }
 
@@ -57,7 +58,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
     # the sensor frames to an ECU
     "frames": ("hil.io.sensor_kernel:adc_sample_packed", "hil.can.layout_kernel:pack"),
     # the reference ECU
-    "ecu": ("hil.ecu.kernel:ecu_step",),
+    "ecu": ("hil.ecu.kernel:ecu_step", "hil.ecu.diagnosis_kernel:ecu_diag_step"),
 }
 GROUPS["target"] = GROUPS["sim"] + GROUPS["frames"] + ("hil.rt.record:_record_tick",)
 GROUPS["all"] = tuple(KERNELS)

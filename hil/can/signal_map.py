@@ -8,6 +8,7 @@ A map names, per quantity, the ``FRAME.SIGNAL`` of a DBC that carries it (the co
     sensors:  {speed_rpm: HIL_Engine1.EngineSpeed, map_kpa: HIL_Engine1.ManifoldPressure, ...}
     status:   {tick_count: HIL_Status.TickCount, ...}
     commands: {pulse_width_ms: ECU_Command.InjectorPulseWidth, ...}
+    diagnosis: {dtc_count: ECU_Diag.DtcCount, dtc_1: ECU_Diag.Dtc1, ...}   # optional
     frames:   {HIL_Engine1: {alive_counter: Engine1Counter, period_ms: 5}, ...}
 
 A value may also be a mapping ``{signal: FRAME.SIGNAL, unit: hPa}`` when the DBC's unit text is
@@ -24,10 +25,11 @@ see ``docs/can.md``); the map carries it through to :attr:`MappedFrame.e2e` unre
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Final
 
 from hil.can.dbc import Dbc
+from hil.can.dtc import DIAGNOSIS
 from hil.can.layout import NS_PER_MS, FrameLayout, SignalLayout
 from hil.can.units import canonical, conversion, dimension, units_of
 from hil.errors import DbcError, UnitError
@@ -69,7 +71,7 @@ COMMANDS: Final[dict[str, str]] = {
     "iac_pct": "%",
 }
 
-SECTIONS: Final = {"sensors": SENSORS, "status": STATUS, "commands": COMMANDS}
+SECTIONS: Final = {"sensors": SENSORS, "status": STATUS, "commands": COMMANDS, "diagnosis": DIAGNOSIS}
 FRAME_KEYS: Final = ("alive_counter", "period_ms", "e2e")
 
 #: the map of the shipped ``dbc/hil_engine.dbc``
@@ -101,11 +103,15 @@ DEFAULT_MAP: Final[dict[str, Any]] = {
         "egr_pct": "ECU_Command.EgrValveCmd",
         "iac_pct": "ECU_Command.IacValveCmd",
     },
+    "diagnosis": {"dtc_count": "ECU_Diag.DtcCount", "mil": "ECU_Diag.Mil",
+                  "limp_home": "ECU_Diag.LimpHome", "dtc_1": "ECU_Diag.Dtc1",
+                  "dtc_2": "ECU_Diag.Dtc2", "dtc_3": "ECU_Diag.Dtc3"},
     "frames": {
         "HIL_Engine1": {"alive_counter": "Engine1Counter"},
         "HIL_Engine2": {"alive_counter": "Engine2Counter"},
         "HIL_Status": {"alive_counter": "StatusCounter"},
         "ECU_Command": {"alive_counter": "AliveCounter"},
+        "ECU_Diag": {"alive_counter": "DiagCounter"},
     },
 }
 
@@ -115,7 +121,7 @@ class MappedSignal:
     """One quantity on one DBC signal, with the conversion to the quantity's unit."""
 
     quantity: str
-    #: ``sensors``, ``status`` or ``commands``
+    #: ``sensors``, ``status``, ``commands`` or ``diagnosis``
     section: str
     frame: FrameLayout
     signal: SignalLayout
@@ -179,6 +185,9 @@ class CanMap:
     open_loop_commands: tuple[str, ...]
     #: the sensor quantities the map does not carry (not sent)
     unsent_sensors: tuple[str, ...]
+    #: the ECU's diagnosis frame (``ECU_Diag``) and signals; none without a ``diagnosis`` section
+    diagnosis: dict[str, MappedSignal] = field(default_factory=dict)
+    diag_frame: MappedFrame | None = None
 
     def describe(self) -> str:
         """Two lines for ``hil config`` and the report: what the map leaves out."""
@@ -248,7 +257,7 @@ def _map_signal(dbc: Dbc, section: str, quantity: str, value: Any, where: str) -
     frame = dbc.frame(frame_name)
     want = SECTIONS[section][quantity]
     have = sig.unit if unit_text is None else unit_text
-    if section == "status":
+    if section in ("status", "diagnosis"):
         return MappedSignal(quantity, section, frame, sig, "", 1.0, 0.0)
     try:
         gain, bias = conversion(have, want)
@@ -281,7 +290,7 @@ def resolve(
     :param where: how errors name the map (the configuration key or file).
     :raises DbcError: naming the file, frame, signal and what is wrong: a missing frame or
         signal, a wrong unit (:class:`~hil.errors.UnitError`), a missing period, a frame sent by
-        both HIL and ECU, a signal used twice, commands spread over several frames.
+        both HIL and ECU, a signal used twice, commands (or diagnosis) spread over frames.
     """
     smap = DEFAULT_MAP if signal_map is None else signal_map
     check_map_structure(smap, where)
@@ -302,6 +311,10 @@ def resolve(
         dbc.frame(name, f"frames.{name}")
     hil_names = {ms.frame.name for s in ("sensors", "status") for ms in mapped[s].values()}
     ecu_names = {ms.frame.name for ms in mapped["commands"].values()}
+    diag_names = {ms.frame.name for ms in mapped["diagnosis"].values()}
+    if len(diag_names) > 1 or diag_names & (hil_names | ecu_names):
+        raise DbcError(f"{where}: the diagnosis signals must travel in one ECU frame of their "
+                       f"own, found them in {', '.join(sorted(diag_names))}")
     both = hil_names & ecu_names
     if both:
         name = sorted(both)[0]
@@ -316,7 +329,7 @@ def resolve(
     if hil_node == ecu_node and not (nodes.get("hil") and nodes.get("ecu")):
         hil_node = ecu_node = None  # a DBC without senders (Vector__XXX): nothing to check
     for names, node, other, side in ((hil_names, hil_node, ecu_node, "HIL"),
-                                     (ecu_names, ecu_node, hil_node, "ECU")):
+                                     (ecu_names | diag_names, ecu_node, hil_node, "ECU")):
         for name in sorted(names):
             frame = dbc.frame(name)
             if other is not None and other in frame.senders and node != other:
@@ -343,12 +356,10 @@ def resolve(
             if (layout.name, counter.name) in used:
                 raise DbcError(f'{where}: frames.{layout.name}.alive_counter "{counter.name}" is '
                                f"also {used[(layout.name, counter.name)]}")
-        sigs = tuple(ms for s in section_names for ms in mapped[s].values()
-                     if ms.frame is layout)
+        sigs = tuple(ms for s in section_names for ms in mapped[s].values() if ms.frame is layout)
         order = {sig.name: i for i, sig in enumerate(layout.signals)}
         sigs = tuple(sorted(sigs, key=lambda ms: order[ms.signal.name]))
-        return MappedFrame(layout, _period_ns(layout, conf, dbc, use), sigs, counter,
-                           conf.get("e2e"))
+        return MappedFrame(layout, _period_ns(layout, conf, dbc, use), sigs, counter, conf.get("e2e"))
 
     status_names = {ms.frame.name for ms in mapped["status"].values()}
     if len(status_names) > 1:
@@ -364,6 +375,8 @@ def resolve(
                          for f in dbc.frames if f.name in status_names), None)
     command_frame = next((frame_of(f, ("commands",), "command frame")
                           for f in dbc.frames if f.name in ecu_names), None)
+    diag_frame = next((frame_of(f, ("diagnosis",), "diagnosis frame") for f in dbc.frames
+                       if f.name in diag_names), None)
     rest: tuple[MappedFrame, ...] = ()
     if rest_bus:
         if hil_node is None:
@@ -374,7 +387,7 @@ def resolve(
         dbc=dbc, hil_node=hil_node, ecu_node=ecu_node,
         sensors=mapped["sensors"], status=mapped["status"], commands=mapped["commands"],
         sensor_frames=sensor_frames, status_frame=status_frame, rest_frames=rest,
-        command_frame=command_frame,
+        command_frame=command_frame, diagnosis=mapped["diagnosis"], diag_frame=diag_frame,
         open_loop_commands=tuple(q for q in COMMANDS if q not in mapped["commands"]),
         unsent_sensors=tuple(q for q in SENSORS if q not in mapped["sensors"]
                              and not (q in EGO_QUANTITIES and any(

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from hil.config.fields import Choice, Flag, Int, Num, NumList, Table1D, Table2D
+from hil.config.fields import Choice, Custom, Flag, Int, Num, NumList, Table1D, Table2D
+from hil.errors import ConfigError
 
 _FRACTION = Num(0.0, 1.0)
 _PCT = Num(0.0, 100.0, unit="%")
@@ -25,6 +26,19 @@ def _map2d(z: Num) -> Table2D:
 def _range(unit: str, lo: float, hi: float) -> NumList:
     """A plausibility range ``[low, high]`` of one sensor input."""
     return NumList(Num(lo, hi, unit=unit), min_len=2, increasing=True)
+
+
+def _diagnosis(value: Any, path: str, origin: str) -> dict[str, Any]:
+    """``ecu.diagnosis``: null (every default) or a mapping checked by the ECU's own
+    :meth:`~hil.ecu.diagnosis_cal.DiagnosisCalibration.from_mapping` (its keys and limits live
+    with the diagnosis, docs/faults.md)."""
+    from hil.ecu.diagnosis_cal import DiagnosisCalibration  # the ECU owns the section's keys
+
+    try:
+        DiagnosisCalibration.from_mapping(value)
+    except ConfigError as err:
+        raise ConfigError(f"{origin}: {err}") from None
+    return dict(value or {})
 
 
 ECU: dict[str, Any] = {
@@ -104,6 +118,7 @@ ECU: dict[str, Any] = {
         "coolant_temp_degc": _range("degC", -40.0, 215.0),
         "default_manifold_temp_degc": Num(-40.0, 215.0, unit="degC"),
     },
+    "diagnosis": Custom(_diagnosis),
 }
 
 __all__ = ["ECU"]

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
+from hil.ecu.diagnosis_cal import DiagnosisCalibration
 from hil.errors import CalibrationError
 from hil.lookup import Lookup1D, Lookup2D
 
@@ -113,6 +114,8 @@ class EcuCalibration:
     inputs: InputLimits
     #: when a real-time ECU steps: "timer" (its own clock) or "frame" (on HIL_Engine1)
     trigger: str = "timer"
+    #: on-board diagnosis (``ecu.diagnosis``): range and plausibility checks, DTCs, limp home
+    diagnosis: DiagnosisCalibration = field(default_factory=DiagnosisCalibration)
 
     @property
     def speed_density_c1(self) -> float:
@@ -342,6 +345,7 @@ def _build(ecu: Mapping[str, Any]) -> EcuCalibration:
         ego=EgoTrim(bool(ego["enabled"]), **_floats(ego, EgoTrim)),
         idle=IdleControl(bool(idle["enabled"]), **_floats(idle, IdleControl)),
         inputs=_input_limits(ecu["inputs"]),
+        diagnosis=DiagnosisCalibration.from_mapping(ecu.get("diagnosis")),
     )
     _cross_check(cal)
     return cal

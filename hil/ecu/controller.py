@@ -8,7 +8,9 @@ PI, output conditioning) and their tuning are documented in :mod:`hil.ecu.kernel
 :func:`~hil.ecu.kernel.ecu_step` does the work; this class owns its arrays (state, packed
 calibration, inputs, outputs). :meth:`ReferenceEcu.step` takes and returns NamedTuples;
 :meth:`ReferenceEcu.step_into` is the per-step path of :class:`~hil.ecu.node.EcuNode`, on arrays,
-building no Python objects.
+building no Python objects. With ``diagnosis=True`` the on-board diagnosis
+(:class:`~hil.ecu.diagnosis.Diagnosis`: range checks, DTCs, substitutes) runs in front of the
+controller in the same njit call.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from hil.ecu import layout as lay
 from hil.ecu.calibration import EcuCalibration
+from hil.ecu.diagnosis import Diagnosis
 from hil.ecu.kernel import ecu_step, reset_state
 from hil.ecu.packed import pack_calibration
 from hil.ecu.signals import EcuInputs, EcuOutputs
@@ -35,11 +38,18 @@ class ReferenceEcu:
     """The paper's baseline controller plus the usual production options (see :mod:`hil.ecu.kernel`).
 
     :param cal: the calibration, from :func:`hil.ecu.calibration_from_config`.
+    :param diagnosis: run the on-board diagnosis (``cal.diagnosis``) in front of the controller;
+        off by default, so the controller alone is what this class tests.
     """
 
-    def __init__(self, cal: EcuCalibration) -> None:
+    def __init__(self, cal: EcuCalibration, *, diagnosis: bool = False) -> None:
         self.cal = cal
         self._cal, self._tables, self._offsets = pack_calibration(cal)
+        #: the diagnosis in front of the controller (None: the controller alone)
+        self.diagnosis: Diagnosis | None = Diagnosis(cal.diagnosis, cal) if diagnosis else None
+        #: the E2E-invalid bits (``INVALID_ENGINE1|2`` of :mod:`hil.ecu.diagnosis`) the next
+        #: steps pass to the diagnosis; set by whoever checks the frames
+        self.invalid_frames = 0
         self._state = np.empty(lay.N_STATE, dtype=np.float64)
         self._inputs = np.empty(lay.N_IN, dtype=np.float64)
         #: the outputs of the latest step (``O_*``), rewritten by every step
@@ -49,6 +59,8 @@ class ReferenceEcu:
     def reset(self) -> None:
         """Forget all controller state (film estimate, integrators, timers), as at power-on."""
         reset_state(self._state, self.cal.idle.hold_pct)
+        if self.diagnosis is not None:
+            self.diagnosis.reset()
 
     def step(self, inputs: EcuInputs, t_s: float) -> EcuOutputs:
         """Run one controller step at controller time ``t_s`` on the latest ``inputs``.
@@ -64,7 +76,12 @@ class ReferenceEcu:
         """:meth:`step` on arrays: ``inputs`` is ``float64[N_IN]`` in :class:`EcuInputs` field order
         (:mod:`hil.ecu.layout` ``I_*``); returns :attr:`out` (``O_*``), the same array every call.
         """
-        ecu_step(self._state, self._cal, self._tables, self._offsets, inputs, self.out, float(t_s))
+        if self.diagnosis is None:
+            ecu_step(self._state, self._cal, self._tables, self._offsets, inputs, self.out,
+                     float(t_s))
+        else:
+            self.diagnosis.step_controller(self._state, self._cal, inputs, self.out, t_s,
+                                           self.invalid_frames)
         return self.out
 
     @property

@@ -132,6 +132,30 @@ class Diagnosis:
                      self._offsets, inputs, self.substituted, float(t_s), int(invalid_frames))
         return self.substituted
 
+    def step_controller(self, state: F64Array, cal: F64Array, inputs: F64Array, out: F64Array,
+                        t_s: float, invalid_frames: int = 0) -> None:
+        """:meth:`step`, then the controller kernel on the substituted inputs, in one njit call
+        (:func:`hil.ecu.diagnosis_kernel.ecu_diag_step`): the per-step path of
+        :class:`~hil.ecu.controller.ReferenceEcu` with diagnosis.
+
+        :param state: the controller state ``S_*``, updated in place.
+        :param cal: the controller's packed calibration scalars ``C_*`` (the tables are this
+            object's: the controller's with the MAP model appended).
+        :param inputs: float64[N_IN], the decoded inputs; not changed.
+        :param out: float64[N_OUT], written with the controller outputs ``O_*``.
+        :param t_s: controller time, s.
+        :param invalid_frames: as for :meth:`step`.
+        """
+        dk.ecu_diag_step(state, cal, inputs, out, float(t_s), self._dc, self._st, self._codes,
+                         self._cond, self._sd_cal, self._tables, self._offsets, self.substituted,
+                         int(invalid_frames))
+
+    @property
+    def signature(self) -> tuple[int, int]:
+        """``(codes set so far, codes active)``: changes whenever the set of active codes does (a
+        set adds one to the first, a heal takes one from the second), for "send on change"."""
+        return int(self._st[dk.X_SEQ]), int(np.count_nonzero(self._codes[dk.R_ON]))
+
     @property
     def limp(self) -> int:
         """The LIMP_* flags of the latest step."""

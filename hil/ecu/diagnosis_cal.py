@@ -12,59 +12,13 @@ import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Final
+from typing import Any
 
+from hil.can.dtc import DTC_CODES, DTC_COLUMNS, DTCS, dtc_code, dtc_number
 from hil.errors import ConfigError
 
-#: (code, meaning) in log-column order; the log carries ``dtc_<code>`` per entry
-DTCS: Final = (
-    ("P0101", "MAF circuit range/performance (MAF vs speed-density)"),
-    ("P0102", "MAF circuit low"),
-    ("P0103", "MAF circuit high"),
-    ("P0107", "MAP circuit low"),
-    ("P0108", "MAP circuit high"),
-    ("P0112", "intake air temperature circuit low (reads hot)"),
-    ("P0113", "intake air temperature circuit high (reads cold)"),
-    ("P0117", "coolant temperature circuit low (reads hot)"),
-    ("P0118", "coolant temperature circuit high (reads cold)"),
-    ("P0122", "throttle position circuit low"),
-    ("P0123", "throttle position circuit high"),
-    ("P0131", "O2 sensor circuit low voltage (bank 1 sensor 1)"),
-    ("P0132", "O2 sensor circuit high voltage (bank 1 sensor 1)"),
-    ("P0072", "ambient air temperature circuit low (reads hot)"),
-    ("P0073", "ambient air temperature circuit high (reads cold)"),
-    ("P2228", "barometric pressure circuit low"),
-    ("P2229", "barometric pressure circuit high"),
-    ("P0335", "crankshaft position sensor A circuit (no speed signal while running)"),
-    ("P0336", "crankshaft position sensor A range/performance (erratic speed)"),
-    ("U1100", "lost communication with the HIL sensor frame HIL_Engine1"),
-    ("U1101", "lost communication with the HIL sensor frame HIL_Engine2"),
-    ("U1400", "invalid data received in HIL_Engine1 (E2E check failed)"),
-    ("U1401", "invalid data received in HIL_Engine2 (E2E check failed)"),
-)
-DTC_CODES: Final = tuple(c for c, _ in DTCS)
-#: the log column of each code, in :data:`DTC_CODES` order
-DTC_COLUMNS: Final = tuple(f"dtc_{c}" for c in DTC_CODES)
-_LETTERS: Final = {"P": 0, "C": 1, "B": 2, "U": 3}
-
-
-def dtc_number(code: str) -> int:
-    """The 16-bit DTC number of SAE J2012 / ISO 15031-6: bits 15-14 the letter (P 00, C 01, B 10,
-    U 11), bits 13-12 the first digit (0-3), then three hex digits of 4 bits each.
-    ``dtc_number("P0107") == 0x0107``, ``dtc_number("U1100") == 0xD100``.
-
-    :raises ValueError: not a letter P/C/B/U, a digit 0-3 and three hex digits.
-    """
-    if (len(code) != 5 or code[0] not in _LETTERS or code[1] not in "0123"
-            or any(ch not in "0123456789ABCDEF" for ch in code[2:])):
-        raise ValueError(f"DTC {code!r}: expected P/C/B/U, a digit 0-3 and three hex digits")
-    return _LETTERS[code[0]] << 14 | int(code[1]) << 12 | int(code[2:], 16)
-
-
-def dtc_code(number: int) -> str:
-    """The inverse of :func:`dtc_number`: ``0x0107 -> "P0107"``."""
-    letter = "PCBU"[number >> 14 & 3]
-    return f"{letter}{number >> 12 & 3}{number & 0xFFF:03X}"
+#: the DTC list and the J2012 number live with the CAN contract (the HIL decodes ECU_Diag too)
+__all__ = ["DTCS", "DTC_CODES", "DTC_COLUMNS", "DiagnosisCalibration", "dtc_code", "dtc_number"]
 
 
 @dataclass(frozen=True)

@@ -280,3 +280,20 @@ def diag_step(dc: np.ndarray, st: np.ndarray, codes: np.ndarray, cond: np.ndarra
         sub[lay.I_MAF_G_S] = st[X_SD_AIR_G_S]
         limp |= LIMP_SPEED_DENSITY
     st[X_LIMP] = float(limp)
+
+
+@njit(cache=True, error_model="numpy")
+def ecu_diag_step(state: np.ndarray, cal: np.ndarray, inputs: np.ndarray, out: np.ndarray,
+                  t_s: float, dc: np.ndarray, st: np.ndarray, codes: np.ndarray,
+                  cond: np.ndarray, sd_cal: np.ndarray, tables: np.ndarray,
+                  offsets: np.ndarray, sub: np.ndarray, invalid_frames: int) -> None:
+    """One ECU step with diagnosis in front: :func:`diag_step` on ``inputs``, then the controller
+    :func:`~hil.ecu.kernel.ecu_step` on the substituted inputs ``sub``, in one call.
+
+    ``tables``/``offsets`` are the diagnosis' (:func:`pack_diagnosis`): the controller's tables
+    with the MAP model appended, so the controller reads the same values at the same offsets.
+    While no code is set ``sub`` equals ``inputs`` bit for bit and the outputs are those of
+    ``ecu_step`` alone. Jit-compiled; allocates nothing.
+    """
+    diag_step(dc, st, codes, cond, sd_cal, tables, offsets, inputs, sub, t_s, invalid_frames)
+    ecu_step(state, cal, tables, offsets, sub, out, t_s)

@@ -7,7 +7,10 @@ frame layouts' :class:`~hil.can.scaled.ScaledCodec`. The map's sensor quantities
 :class:`~hil.ecu.signals.EcuInputs` fields of the same name; its command quantities the
 :class:`~hil.ecu.signals.EcuOutputs` fields. The node keeps the latest value of every sensor
 signal and the time each frame arrived, runs :class:`~hil.ecu.controller.ReferenceEcu` on them,
-and encodes the commands into one preallocated :class:`can.Message`.
+and encodes the commands into one preallocated :class:`can.Message`. With ``ecu.diagnosis``
+enabled the controller runs behind the on-board diagnosis (:mod:`hil.ecu.diagnosis`), and when the
+map has a ``diagnosis`` frame (``ECU_Diag``) the node sends the active DTCs on it every period and
+at once when they change (:meth:`EcuNode.diag_message`).
 :meth:`EcuNode.run_realtime` is the ECU as its own process, stepping on its own clock or on the
 frame that carries the engine speed (:mod:`hil.ecu.triggers`).
 """
@@ -23,12 +26,14 @@ import can
 import numpy as np
 
 from hil.can.dbc import Dbc
+from hil.can.dtc import DIAGNOSIS, DTC_SLOTS
 from hil.can.layout import FrameLayout
 from hil.can.scaled import base_payload
-from hil.can.signal_map import COMMANDS, EGO_QUANTITIES, CanMap, resolve
+from hil.can.signal_map import COMMANDS, EGO_QUANTITIES, CanMap, MappedFrame, resolve
 from hil.ecu import layout as lay
 from hil.ecu.calibration import EcuCalibration
 from hil.ecu.controller import ReferenceEcu, outputs_from_array
+from hil.ecu.diagnosis import Diagnosis
 from hil.ecu.signals import EcuInputs, EcuOutputs
 from hil.ecu.triggers import RealtimeStats, run_node
 from hil.errors import DbcError
@@ -59,7 +64,7 @@ class EcuNode:
         cmap = can_map if isinstance(can_map, CanMap) else resolve(can_map)
         self.map = cmap
         self.cal = cal
-        self.ecu = ReferenceEcu(cal)
+        self.ecu = ReferenceEcu(cal, diagnosis=cal.diagnosis.enabled)
         for q in cmap.sensors:
             if q in EGO_QUANTITIES and q != "ego_v":
                 raise DbcError(f"can.signal_map: sensors.{q}: the reference ECU reads a "
@@ -141,8 +146,11 @@ class EcuNode:
         self.hil_status: dict[str, float] = {}
         self._stepped = False
         #: frame counters: received (known), ignored (unknown id, remote or error frame),
-        #: rejected (known id that failed to decode, e.g. too short), sent
-        self.counts: dict[str, int] = {"received": 0, "ignored": 0, "rejected": 0, "sent": 0}
+        #: rejected (known id that failed to decode, e.g. too short), sent (commands), diag_sent
+        self.counts: dict[str, int] = {"received": 0, "ignored": 0, "rejected": 0, "sent": 0,
+                                       "diag_sent": 0}
+        self._diag = _DiagSender(cmap.diag_frame) if (
+            cmap.diag_frame is not None and self.ecu.diagnosis is not None) else None
 
     def _ages(self, t_s: float) -> tuple[float, float]:
         """``(engine1_age_s, engine2_age_s)``: the age of the oldest frame of each group (0 for a
@@ -250,6 +258,27 @@ class EcuNode:
             self._alive = (self._alive - 1) % self._alive_modulus
             self.counts["sent"] -= 1
             LOGGER.debug("%s send failed: %s", self._command.name, err)
+        diag = self.diag_message(t_s)
+        if diag is not None:
+            try:
+                bus.send(diag)
+                stats.frames_sent += 1
+            except can.CanError as err:
+                stats.tx_errors += 1
+                LOGGER.debug("diagnosis frame send failed: %s", err)
+
+    # ---- diagnosis ------------------------------------------------------------------------------
+    def diag_message(self, t_s: float) -> can.Message | None:
+        """The ``ECU_Diag`` frame when it is due at ``t_s`` (its period since the last one, or the
+        set of active codes changed), else None; call it after :meth:`step`. None without a
+        diagnosis frame in the map or with ``ecu.diagnosis.enabled: false``."""
+        diag = self.ecu.diagnosis
+        if self._diag is None or diag is None:
+            return None
+        msg = self._diag.due(diag, t_s)
+        if msg is not None:
+            self.counts["diag_sent"] += 1
+        return msg
 
     @property
     def engine1_frame_id(self) -> int:
@@ -268,3 +297,50 @@ class EcuNode:
         """The frames this node reads (sensor frames and the status frame)."""
         frames = [layout for layout, _ in self._sensor_frames]
         return frames + ([self._status] if self._status is not None else [])
+
+
+class _DiagSender:
+    """Encodes :meth:`hil.ecu.diagnosis.Diagnosis.frame` into the map's diagnosis frame: cyclic at
+    the frame's period and at once on a change of the active codes (a "cyclic and on change"
+    frame), its alive counter (if the map names one) incremented per frame sent."""
+
+    def __init__(self, mf: MappedFrame) -> None:
+        layout = mf.layout
+        self.period_s = mf.period_ns / 1e9
+        self.quantities = tuple(q for q in DIAGNOSIS if q in {ms.quantity for ms in mf.signals})
+        by_q = {ms.quantity: ms for ms in mf.signals}
+        names = [by_q[q].signal.name for q in self.quantities]
+        self._count_max = float(by_q["dtc_count"].signal.raw_max) if "dtc_count" in by_q else 0.0
+        self._modulus = mf.counter.raw_max + 1 if mf.counter is not None else 0
+        if mf.counter is not None:
+            names.append(mf.counter.name)
+        self._packer = layout.scaled(names, None, [(1.0, 0.0)] * len(names))
+        self._base = base_payload(layout, names)
+        self._values = [0.0] * len(names)
+        self._alive = 0
+        self._due_s = -math.inf
+        self._signature: tuple[int, int] | None = None
+        self.msg = can.Message(arbitration_id=layout.frame_id, is_extended_id=layout.is_extended,
+                               is_fd=layout.is_fd, dlc=layout.length,
+                               data=bytearray(layout.length))
+
+    def due(self, diag: Diagnosis, t_s: float) -> can.Message | None:
+        """The encoded frame if it is due at ``t_s``, else None."""
+        signature = diag.signature
+        if t_s < self._due_s - 1e-9 and signature == self._signature:
+            return None
+        self._signature = signature
+        self._due_s = t_s + self.period_s
+        f = diag.frame()
+        slots = dict(zip(DTC_SLOTS, f.dtcs, strict=False))
+        content = {"dtc_count": min(float(f.dtc_count), self._count_max), "mil": float(f.mil),
+                   "limp_home": 1.0 if f.limp else 0.0}
+        values = self._values
+        for i, q in enumerate(self.quantities):
+            values[i] = float(slots[q]) if q in slots else content[q]
+        if self._modulus:
+            values[-1] = self._alive
+            self._alive = (self._alive + 1) % self._modulus
+        self.msg.data = self._packer.encode(values, self._base)
+        self.msg.timestamp = t_s
+        return self.msg

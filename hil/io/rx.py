@@ -17,6 +17,8 @@ Rejection reasons (the deadline report's ``can`` section):
   no counter is not checked;
 - ``out_of_range``: accepted, but at least one command was clamped to its limit.
 
+The ECU's diagnosis frame (``ECU_Diag``, when the map has one) is handed to
+:class:`~hil.io.diag_rx.DiagReceiver` (:attr:`CommandReceiver.diag`) and counted under its name.
 Frames the HIL itself sends (a bus that loops frames back, like ``udp_multicast``) are counted as
 ``own_echo`` under the pseudo frame ``"unknown"``, not as rejections. Silence is judged *after*
 the drain: a target that stalled while valid commands waited in the queue has not lost its ECU.
@@ -33,6 +35,7 @@ import can
 from hil.can.receive import AliveCounter, timed_out
 from hil.io.actuators import ActuatorModel, Commands
 from hil.io.codec import Codec
+from hil.io.diag_rx import DiagReceiver
 
 UNKNOWN: Final = "unknown"
 REASONS: Final = ("unknown_id", "bad_length", "stale_counter", "out_of_range")
@@ -77,6 +80,10 @@ class CommandReceiver:
             name: {"received": 0, "accepted": 0, **dict.fromkeys(REASONS, 0)} for name in names
         }
         self.counters[UNKNOWN] = {"received": 0, "unknown_id": 0, "own_echo": 0}
+        #: the ECU's DTCs from its diagnosis frame (None: the signal map has no such frame)
+        self.diag = DiagReceiver(codec.map) if codec.map.diag_frame is not None else None
+        if self.diag is not None:
+            self.counters[self.diag.name] = self.diag.counters
         #: ids of the frames the HIL sends (echoes of them are not the ECU's)
         self._own_ids = frozenset(f.frame_id for f in codec.tx_frames)
         #: the alive-counter rule per command frame that has a counter
@@ -162,6 +169,9 @@ class CommandReceiver:
     def _handle(self, msg: can.Message, now_ns: int) -> None:
         frame = self.codec.command_frames.get(msg.arbitration_id)
         if frame is None:
+            if self.diag is not None and self.diag.matches(msg):
+                self.diag.take(msg, now_ns)
+                return
             c = self.counters[UNKNOWN]
             c["received"] += 1
             c["own_echo" if msg.arbitration_id in self._own_ids else "unknown_id"] += 1

@@ -17,6 +17,7 @@ from typing import Any
 import can
 import numpy as np
 
+from hil.can.dtc import DTC_COLUMNS
 from hil.can.settings import load_can
 from hil.config import Config
 from hil.engine import layout as lay
@@ -28,6 +29,7 @@ from hil.io import sensor_kernel as sk
 from hil.io.actuators import ActuatorModel
 from hil.io.codec import Codec
 from hil.io.command_input import CMD_COLUMNS, CommandInput
+from hil.io.diag_rx import DiagReceiver, first_set
 from hil.io.policy import IoPolicy
 from hil.io.rx import CommandReceiver
 from hil.io.sensor_output import MEAS_COLUMNS, SENSOR_COLUMNS, SensorOutput
@@ -110,9 +112,13 @@ class DataPath:
         self.compiled = CompiledScenario.from_scenario(scenario)
         #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
         self.events: list[dict[str, Any]] = []
-        self.extra = np.full(N_EXTRA, np.nan)
+        #: the ECU's DTCs (``dtc_<code>`` columns after the extra ones): with an ECU whose map
+        #: has a diagnosis frame (ECU_Diag) only
+        self.dtc_columns = DTC_COLUMNS if with_ecu and self.codec.map.diag_frame else ()
+        self.extra = np.full(N_EXTRA + len(self.dtc_columns), np.nan)
         self.commands = CommandInput(
-            self.codec, self.actuators, self.io, self.compiled, self.u, self.extra[_N_MEAS:],
+            self.codec, self.actuators, self.io, self.compiled, self.u,
+            self.extra[_N_MEAS:N_EXTRA],
             with_ecu=with_ecu, events=self.events,
         )
         self.output = SensorOutput(self.codec, self.sensors, self.extra[:_N_MEAS], self._status)
@@ -121,7 +127,7 @@ class DataPath:
         self.record_period_s = self.rec_every * self.dt_s
         if record_rows is None:
             record_rows = math.ceil(scenario.duration_s / self.record_period_s) + 2
-        self.rec = np.zeros((record_rows, lay.N_Y + sk.N_S + N_EXTRA))
+        self.rec = np.zeros((record_rows, lay.N_Y + sk.N_S + N_EXTRA + len(self.dtc_columns)))
         # the fused loop's arguments, built once (the plant bundle again when reset() replaced
         # the state arrays); flat arrays: records cost ~5 us each to pass from Python
         self._counters = new_counters(self.rec_every)
@@ -208,6 +214,11 @@ class DataPath:
         """
         k = self.step_index
         self.commands.service(bus, now_ns, k * self.dt_s, k, drain=drain, rx_budget_ns=rx_budget_ns)
+        diag = self.commands.receiver.diag
+        if diag is not None and self.dtc_columns:
+            for _, code, on in diag.take_transitions():  # stamped on the run's clock
+                self.events.append(DiagReceiver.event(k * self.dt_s, k, code, on))
+            self.extra[N_EXTRA:] = diag.row
 
     def advance(self, n_steps: int, snap_step: int = -1) -> int:
         """Run ``n_steps`` model steps (scenario, plant, sensor dynamics, record) in one njit call.
@@ -263,7 +274,7 @@ class DataPath:
     # ---- results ------------------------------------------------------------------------------
     def columns(self) -> tuple[str, ...]:
         """Column names of :attr:`rec`, in storage order."""
-        return (*lay.Y_NAMES, *SENSOR_COLUMNS, *EXTRA_COLUMNS)
+        return (*lay.Y_NAMES, *SENSOR_COLUMNS, *EXTRA_COLUMNS, *self.dtc_columns)
 
     def result(self, info: dict[str, Any]) -> SimResult:
         """The recorded rows as a :class:`SimResult` with the log's column order.
@@ -271,7 +282,7 @@ class DataPath:
         :param info: the run's figures (mode, dt, wall time, ...).
         """
         stored = self.columns()
-        order = log_columns((*SENSOR_COLUMNS, *EXTRA_COLUMNS))
+        order = log_columns((*SENSOR_COLUMNS, *EXTRA_COLUMNS, *self.dtc_columns))
         index = [stored.index(name) for name in order]
         data = np.ascontiguousarray(self.rec[: self.rec_row][:, index])
         events = [str(e["text"]) for e in self.events]
@@ -280,4 +291,7 @@ class DataPath:
 
     def can_counters(self) -> dict[str, Any]:
         """Per-frame CAN counts for the report: sent/skipped/errors and received/rejected."""
-        return {"tx": self.transmitter.counters, **self.commands.counters()}
+        out = {"tx": self.transmitter.counters, **self.commands.counters()}
+        if self.dtc_columns:  # the ECU's DTCs, each with the time it was first set
+            out["dtcs_set"] = first_set(self.events)
+        return out

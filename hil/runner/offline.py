@@ -159,6 +159,10 @@ class _Lockstep:
                     ecu_bus.send(cmd)
                     if self.writer is not None:
                         self.writer.on_message_received(cmd)
+                    if (diag := node.diag_message(t_s)) is not None:  # ECU_Diag, when due
+                        ecu_bus.send(diag)
+                        if self.writer is not None:
+                            self.writer.on_message_received(diag)
                     # a command can only have arrived now: the target reads it before the next step
                     dp.service_commands(hil_bus, k * dt_ns)
                 plan = self._plans.get(k % self._hyper_steps)

@@ -50,7 +50,7 @@ def test_round_trip_on_virtual_bus(db: Any, cal: EcuCalibration, buses: Any) -> 
     assert cmd["SparkAdvance"] == pytest.approx(33.5, abs=1e-9)  # MBT(2500, 25) on a 0.5 deg LSB
     assert cmd["SoiToIvc"] == 312 and cmd["EgrValveCmd"] == 0 and cmd["AliveCounter"] == 0
     assert cmd["IacValveCmd"] == pytest.approx(32.5, abs=1e-9)
-    assert node.counts == {"received": 2, "ignored": 0, "rejected": 0, "sent": 1}
+    assert node.counts == {"received": 2, "ignored": 0, "rejected": 0, "sent": 1, "diag_sent": 0}
 
 
 def test_alive_counter_increments_mod_16(db: Any, cal: EcuCalibration) -> None:
@@ -66,7 +66,8 @@ def test_unknown_and_bad_frames(db: Any, cal: EcuCalibration) -> None:
     node.on_frame(can.Message(arbitration_id=0x100, data=b"\x00" * 8, is_extended_id=True))
     node.on_frame(can.Message(arbitration_id=0x100, is_remote_frame=True, is_extended_id=False))
     node.on_frame(can.Message(arbitration_id=0x100, data=b"\x10\x27", is_extended_id=False))
-    assert node.counts == {"received": 0, "ignored": 3, "rejected": 1, "sent": 0}
+    assert node.counts == {"received": 0, "ignored": 3, "rejected": 1, "sent": 0,
+                           "diag_sent": 0}
     node.step(0.0)
     assert node.last_outputs is not None
     assert node.last_outputs.fuel_cut and node.last_outputs.pulse_width_ms == 0.0  # no speed yet
