@@ -3,7 +3,9 @@
 A scenario's ``faults:`` list mixes CAN faults (targets ``can.<FrameName>``) with sensor and
 actuator faults. :func:`parse_can_faults` validates and returns the CAN ones as :class:`BusFault`
 records and hands every other entry back untouched, with its index, for the sensor/actuator
-fault parser. Every error names the entry index, the key, the value and what was expected::
+fault parser. Every error names the entry index, the key, the value and what was expected (the common part of
+an entry is checked by :func:`hil.can.fault_entry.parse_entry`, the one parser both catalogues
+use)::
 
     faults[2]: key 'probability' = 1.5: expected a number in 0..1
 
@@ -16,11 +18,11 @@ time order (at equal times: ends before starts, then by entry index).
 from __future__ import annotations
 
 import enum
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from hil.can.fault_entry import REQUIRED, parse_entry
 from hil.errors import ConfigError
 
 
@@ -45,24 +47,22 @@ class FaultKind(enum.StrEnum):
 COUNTER_KINDS = (FaultKind.COUNTER_FREEZE, FaultKind.COUNTER_JUMP, FaultKind.COUNTER_REPEAT)
 TARGET_PREFIX = "can."
 
-# Parameters per kind: name -> (default or _REQUIRED, validator kind, argument).
-_REQUIRED = object()
-_PARAMS: dict[FaultKind, dict[str, tuple[Any, str, Any]]] = {
+# Parameters per kind: name -> (default or REQUIRED, check of hil.can.fault_entry.CHECKS).
+_PARAMS: dict[FaultKind, dict[str, tuple[Any, str]]] = {
     FaultKind.STOP: {},
-    FaultKind.DROP: {"probability": (1.0, "prob", None)},
-    FaultKind.DELAY: {"delay_s": (_REQUIRED, "pos_s", None)},
-    FaultKind.JITTER: {"jitter_s": (_REQUIRED, "pos_s", None)},
-    FaultKind.DUPLICATE: {"copies": (1, "int", (1, 100))},
-    FaultKind.WRONG_DLC: {"dlc": (_REQUIRED, "int", (0, 8))},
-    FaultKind.CORRUPT: {"bits": (None, "int", (1, 64)), "mask": (None, "mask", None)},
-    FaultKind.COUNTER_FREEZE: {"recompute_crc": (False, "bool", None)},
-    FaultKind.COUNTER_JUMP: {"by": (1, "nonzero", None), "recompute_crc": (False, "bool", None)},
-    FaultKind.COUNTER_REPEAT: {"times": (1, "int", (1, 1000)), "recompute_crc": (False, "bool", None)},
-    FaultKind.WRONG_CRC: {"xor": (0xFF, "nonzero", None)},
-    FaultKind.BURST: {"n": (5, "int", (1, 1000)), "random": (False, "bool", None)},
+    FaultKind.DROP: {"probability": (1.0, "prob")},
+    FaultKind.DELAY: {"delay_s": (REQUIRED, "pos_s")},
+    FaultKind.JITTER: {"jitter_s": (REQUIRED, "pos_s")},
+    FaultKind.DUPLICATE: {"copies": (1, "int1_100")},
+    FaultKind.WRONG_DLC: {"dlc": (REQUIRED, "int0_8")},
+    FaultKind.CORRUPT: {"bits": (None, "int1_64"), "mask": (None, "mask")},
+    FaultKind.COUNTER_FREEZE: {"recompute_crc": (False, "bool")},
+    FaultKind.COUNTER_JUMP: {"by": (1, "nonzero"), "recompute_crc": (False, "bool")},
+    FaultKind.COUNTER_REPEAT: {"times": (1, "int1_1000"), "recompute_crc": (False, "bool")},
+    FaultKind.WRONG_CRC: {"xor": (0xFF, "nonzero")},
+    FaultKind.BURST: {"n": (5, "int1_1000"), "random": (False, "bool")},
     FaultKind.ERROR_FRAME: {},
 }
-_COMMON = ("at_s", "until_s", "target", "kind")
 
 
 @dataclass(frozen=True)
@@ -109,44 +109,6 @@ class BusFault:
         return f"faults[{self.index}] ({self.kind.value} on {self.target})"
 
 
-def _num(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _check(i: int, key: str, value: Any, how: str, arg: Any) -> Any:
-    def bad(expected: str) -> ConfigError:
-        return ConfigError(f"faults[{i}]: key {key!r} = {value!r}: expected {expected}")
-
-    if how == "prob":
-        if not _num(value) or not 0.0 <= value <= 1.0:
-            raise bad("a number in 0..1")
-        return float(value)
-    if how == "pos_s":
-        if not _num(value) or not value > 0:
-            raise bad("a number of seconds > 0")
-        return float(value)
-    if how == "bool":
-        if not isinstance(value, bool):
-            raise bad("true or false")
-        return value
-    if how == "nonzero":
-        if not isinstance(value, int) or isinstance(value, bool) or value == 0:
-            raise bad("a nonzero integer")
-        return value
-    if how == "mask":
-        if (
-            not isinstance(value, list | tuple)
-            or not 1 <= len(value) <= 64
-            or not all(isinstance(b, int) and not isinstance(b, bool) and 0 <= b <= 255 for b in value)
-        ):
-            raise bad("a list of 1..64 byte values (0..255) to xor into the data")
-        return bytes(value)
-    lo, hi = arg
-    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-        raise bad(f"an integer in {lo}..{hi}")
-    return value
-
-
 def _parse_one(i: int, entry: Mapping[str, Any]) -> BusFault:
     kind_raw = entry.get("kind")
     if kind_raw is None:
@@ -157,33 +119,10 @@ def _parse_one(i: int, entry: Mapping[str, Any]) -> BusFault:
         raise ConfigError(
             f"faults[{i}]: key 'kind' = {kind_raw!r}: expected one of {', '.join(k.value for k in FaultKind)}"
         ) from None
-    params = _PARAMS[kind]
-    for key in entry:
-        if key not in _COMMON and key not in params:
-            allowed = ", ".join([*_COMMON, *params])
-            raise ConfigError(
-                f"faults[{i}]: key {key!r} = {entry[key]!r}: expected one of the keys {allowed} "
-                f"for kind {kind.value}"
-            )
-    if "at_s" not in entry:
-        raise ConfigError(f"faults[{i}]: missing key 'at_s'")
-    at_s = entry["at_s"]
-    if not _num(at_s) or at_s < 0:
-        raise ConfigError(f"faults[{i}]: key 'at_s' = {at_s!r}: expected a number of seconds >= 0")
-    until_s = entry.get("until_s")
-    if until_s is not None and (not _num(until_s) or not until_s > at_s):
-        raise ConfigError(
-            f"faults[{i}]: key 'until_s' = {until_s!r}: expected a number of seconds > at_s = {at_s!r}"
-        )
     target = entry["target"]
+    at_s, until_s, values = parse_entry(i, entry, kind.value, _PARAMS[kind])
     if target == TARGET_PREFIX:
         raise ConfigError(f"faults[{i}]: key 'target' = {target!r}: expected can.<FrameName>")
-    values: dict[str, Any] = {}
-    for key, (default, how, arg) in params.items():
-        if key in entry:
-            values[key] = _check(i, key, entry[key], how, arg)
-        elif default is _REQUIRED:
-            raise ConfigError(f"faults[{i}]: missing key {key!r} (required by kind {kind.value})")
     if kind is FaultKind.CORRUPT:
         if ("bits" in values) == ("mask" in values):
             raise ConfigError(f"faults[{i}]: kind corrupt takes exactly one of 'bits' or 'mask'")

@@ -25,6 +25,13 @@ ones for the slots it writes:
    ``ambient_pressure_kpa``, ``ambient_temperature_k``, ``target_af``): written by the fused
    loop at the start of every model step (:func:`hil.scenario.sampler.sample_active`), last, so
    nothing overrides them.
+5. **Actuator faults** (:meth:`hil.io.faults.IoFaultInjector.apply_actuators`: injector flow
+   error, EGR/IAC stuck, spark cut, vacuum-leak step), only when some are scheduled: at every
+   service, on the values 1-3 composed (the fault slots :data:`FAULT_U_SLOTS` are restored
+   from the last composition first, so a scaling or an added leak never compounds while the
+   same command is held, and the healthy values return the service after a fault ends). They
+   win over 1-3; of the slots writer 4 also writes, only ``ideal_af`` is shared (a spark cut
+   in an ideal-fuelling run whose scenario gives ``target_af`` is overridden by it).
 
 :meth:`CommandInput.compose` applies 1-3 (and 4 at the initial time) in this order;
 ``tests/io/test_io_command_input.py`` holds the table of which writer ends up in ``u``.
@@ -41,6 +48,7 @@ import numpy as np
 from hil.engine import layout as lay
 from hil.io.actuators import ActuatorModel, Commands
 from hil.io.codec import Codec
+from hil.io.faults import IoFaultInjector
 from hil.io.policy import IoPolicy
 from hil.io.rx import CommandReceiver
 from hil.scenario.compiled import CompiledScenario
@@ -61,6 +69,11 @@ C_PW, C_SPARK, C_SOI, C_EGR, C_IAC, C_FAIL_SAFE = range(6)
 #: the second writer when there is no valid ECU command: the fail-safe values
 FAIL_SAFE: Final = "fail_safe"
 
+#: the plant inputs the actuator faults (writer 5) may change, restored before each application
+FAULT_U_SLOTS: Final = np.array(
+    [lay.U_FUEL_PER_PULSE_KG, lay.U_PW_S, lay.U_IDEAL_AF, lay.U_LEAK_AREA_M2, lay.U_EGR_CDA_M2,
+     lay.U_IAC_FLOW_STD_KG_S], dtype=np.int64)
+
 
 class CommandInput:
     """Commands from the ECU (or the open-loop values) into the plant inputs ``u``.
@@ -74,6 +87,7 @@ class CommandInput:
     :param columns: float64[len(CMD_COLUMNS)] (a view into the record's extra columns).
     :param with_ecu: commands come from an ECU over CAN (else: open loop).
     :param events: the run's event list; entries ``{"t_s", "step", "kind", "text"}`` are added.
+    :param faults: the run's fault injector when it holds actuator faults (writer 5), else None.
     """
 
     def __init__(
@@ -87,6 +101,7 @@ class CommandInput:
         *,
         with_ecu: bool,
         events: list[dict[str, Any]],
+        faults: IoFaultInjector | None = None,
     ) -> None:
         self.codec = codec
         self.actuators = actuators
@@ -108,7 +123,16 @@ class CommandInput:
         self._ol_slots = codec.open_loop_u_slots
         self._u_open_loop = u.copy()
         actuators.apply_open_loop(self._u_open_loop)
+        #: the fault injector of writer 5 (None: no actuator fault scheduled)
+        self.faults = faults
+        #: the fault slots as writers 1-3 last composed them (writer 5 starts from these)
+        self._composed = u[FAULT_U_SLOTS]
         self.reset()
+
+    def compose_snapshot(self) -> None:
+        """Take the fault slots of ``u`` as composed now (when :attr:`faults` is set after a
+        composition: writer 5 restores them before each application)."""
+        self._composed[:] = self.u[FAULT_U_SLOTS]
 
     def reset(self) -> None:
         """Forget the run so far (after a warm-up): receiver, fail-safe state, clamp counts."""
@@ -150,6 +174,8 @@ class CommandInput:
             for j, slot in enumerate(self.compiled.u_slot):
                 if slot >= 0 and self._given[j]:
                     u[slot] = self._scen[j]
+        if self.faults is not None:
+            self._composed[:] = u[FAULT_U_SLOTS]
 
     def _apply_actuator_inputs(self, s: np.ndarray) -> None:
         u, act, given = self.u, self.actuators, self._given
@@ -191,6 +217,13 @@ class CommandInput:
         :param rx_budget_ns: wall-time budget of the drain (0: bounded by count only), see
             :meth:`CommandReceiver.drain`.
         """
+        self._service(bus, now_ns, t_s, step, drain, rx_budget_ns)
+        if self.faults is not None:  # writer 5, on the composed values (never compounds)
+            self.u[FAULT_U_SLOTS] = self._composed
+            self.faults.apply_actuators(t_s, self.u)
+
+    def _service(self, bus: can.BusABC | None, now_ns: int, t_s: float, step: int, drain: bool,
+                 rx_budget_ns: int) -> None:
         if not self.with_ecu or bus is None:
             # open loop: the config's values once, the scenario's actuator inputs when it has any
             if self.has_actuator_inputs or not self._open_loop_applied:
@@ -244,4 +277,4 @@ class CommandInput:
         }
 
 
-__all__ = ["CMD_COLUMNS", "FAIL_SAFE", "CommandInput"]
+__all__ = ["CMD_COLUMNS", "FAIL_SAFE", "FAULT_U_SLOTS", "CommandInput"]

@@ -14,11 +14,11 @@ faults are. The catalogue with every parameter and what the ECU sees is in ``doc
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Final
 
+from hil.can.fault_entry import REQUIRED, parse_entry, parse_value
 from hil.errors import ConfigError
 
 # ---- the FIU channel array v (float64[N_FIU]) one call of the injector works on ---------------
@@ -64,34 +64,33 @@ KIND_CODES: Final[dict[str, int]] = {
         "cut", "step"), start=1)
 }
 
-_REQUIRED: Final = object()
-# parameter -> (default, check); the checks are in _check
+# parameter -> (default, check): the checks of hil.can.fault_entry.CHECKS, the one parser of the
+# common part of an entry (window, unknown keys, values) that the bus faults use too
 _ANALOG_KINDS: Final[dict[str, dict[str, tuple[Any, str]]]] = {
     "open_circuit": {"pull": (None, "pull")},
     "short_to_ground": {},
     "short_to_supply": {},
     "stuck": {},
-    "stuck_at": {"value_v": (_REQUIRED, "volt")},
-    "offset": {"offset_v": (_REQUIRED, "num")},
-    "gain": {"gain": (_REQUIRED, "nonneg")},
-    "drift": {"rate_v_per_s": (_REQUIRED, "num")},
-    "noise": {"sigma_v": (_REQUIRED, "pos")},
-    "slow": {"tau_s": (_REQUIRED, "pos")},
+    "stuck_at": {"value_v": (REQUIRED, "volt")},
+    "offset": {"offset_v": (REQUIRED, "num")},
+    "gain": {"gain": (REQUIRED, "nonneg")},
+    "drift": {"rate_v_per_s": (REQUIRED, "num")},
+    "noise": {"sigma_v": (REQUIRED, "pos")},
+    "slow": {"tau_s": (REQUIRED, "pos")},
 }
-_INTERMITTENT: Final = {"inner": (_REQUIRED, "inner"), "duty": (0.5, "duty"), "period_s": (0.1, "pos")}
+_INTERMITTENT: Final[dict[str, tuple[Any, str]]] = {"duty": (0.5, "duty"), "period_s": (0.1, "pos")}
 _KINDS_BY_TARGET: Final[dict[str, dict[str, dict[str, tuple[Any, str]]]]] = {
     **{t: {**_ANALOG_KINDS, "intermittent": _INTERMITTENT} for t in ANALOG_TARGETS},
     SPEED_TARGET: {
         "lost": {},
         "erratic": {"sigma_rpm": (500.0, "pos"), "probability": (0.2, "prob")},
     },
-    "actuators.injector": {"flow_error": {"fraction": (_REQUIRED, "flow")}},
+    "actuators.injector": {"flow_error": {"fraction": (REQUIRED, "flow")}},
     "actuators.egr": {"stuck": {"value_pct": (None, "pct")}},
     "actuators.iac": {"stuck": {"value_pct": (None, "pct")}},
     "actuators.spark": {"cut": {}},
-    "engine.vacuum_leak": {"step": {"area_m2": (_REQUIRED, "nonneg")}},
+    "engine.vacuum_leak": {"step": {"area_m2": (REQUIRED, "nonneg")}},
 }
-_COMMON: Final = ("at_s", "until_s", "target", "kind")
 
 
 @dataclass(frozen=True)
@@ -140,39 +139,8 @@ class IoFault:
         return f"faults[{self.index}] ({self.kind} on {self.target})"
 
 
-def _num(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _check(i: int, key: str, value: Any, how: str) -> Any:
-    def bad(expected: str) -> ConfigError:
-        return ConfigError(f"faults[{i}]: key {key!r} = {value!r}: expected {expected}")
-
-    if how == "pull":
-        if value not in ("up", "down"):
-            raise bad("up or down")
-        return value
-    if how == "inner":
-        if value not in _ANALOG_KINDS:
-            raise bad(f"one of {', '.join(_ANALOG_KINDS)}")
-        return value
-    if not _num(value):
-        raise bad("a finite number")
-    v = float(value)
-    checks = {
-        "num": (True, ""),
-        "volt": (v >= 0.0, "a voltage >= 0"),
-        "pos": (v > 0.0, "a number > 0"),
-        "nonneg": (v >= 0.0, "a number >= 0"),
-        "prob": (0.0 <= v <= 1.0, "a number in 0..1"),
-        "duty": (0.0 < v < 1.0, "a number in (0, 1)"),
-        "pct": (0.0 <= v <= 100.0, "a percentage in 0..100"),
-        "flow": (v > -1.0, "a fraction > -1 (-1 would be no flow)"),
-    }
-    ok, expected = checks[how]
-    if not ok:
-        raise bad(expected)
-    return v
+def _inner(value: Any) -> tuple[bool, Any, str]:
+    return value in _ANALOG_KINDS, value, f"one of {', '.join(_ANALOG_KINDS)}"
 
 
 def parse_io_fault(i: int, entry: Any) -> IoFault:
@@ -200,38 +168,18 @@ def parse_io_fault(i: int, entry: Any) -> IoFault:
             f"faults[{i}]: key 'kind' = {kind!r}: expected one of {', '.join(kinds)} "
             f"for target {target}"
         )
-    params = dict(kinds[kind])
+    params: dict[str, tuple[Any, Any]] = dict(kinds[kind])
+    note = ""
     if kind == "intermittent":
-        inner = _check(i, "inner", entry["inner"], "inner") if "inner" in entry else None
+        inner = parse_value(i, "inner", entry["inner"], _inner) if "inner" in entry else None
         if inner is None:
             raise ConfigError(f"faults[{i}]: missing key 'inner' (required by kind intermittent)")
+        params["inner"] = (REQUIRED, _inner)
         params.update(_ANALOG_KINDS[inner])
-    for key in entry:
-        if key not in _COMMON and key not in params:
-            raise ConfigError(
-                f"faults[{i}]: key {key!r} = {entry[key]!r}: expected one of the keys "
-                f"{', '.join([*_COMMON, *params])} for kind {kind}"
-                + (f" (inner {entry['inner']})" if kind == "intermittent" else "")
-            )
-    if "at_s" not in entry:
-        raise ConfigError(f"faults[{i}]: missing key 'at_s'")
-    at_s = entry["at_s"]
-    if not _num(at_s) or at_s < 0:
-        raise ConfigError(f"faults[{i}]: key 'at_s' = {at_s!r}: expected a number of seconds >= 0")
-    until_s = entry.get("until_s")
-    if until_s is not None and (not _num(until_s) or not until_s > at_s):
-        raise ConfigError(
-            f"faults[{i}]: key 'until_s' = {until_s!r}: expected a number of seconds > at_s = {at_s!r}"
-        )
-    values: dict[str, Any] = {}
-    for key, (default, how) in params.items():
-        if key in entry:
-            values[key] = _check(i, key, entry[key], how)
-        elif default is _REQUIRED:
-            raise ConfigError(f"faults[{i}]: missing key {key!r} (required by kind {kind})")
+        note = f" (inner {inner})"
+    at_s, until_s, values = parse_entry(i, entry, kind, params, kind_note=note)
     return IoFault(
-        index=i, target=target, kind=kind, at_s=float(at_s),
-        until_s=None if until_s is None else float(until_s), **values,
+        index=i, target=target, kind=kind, at_s=at_s, until_s=until_s, **values,
     )
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from hil.io import sensor_kernel as sk
 from hil.io.codec import Codec
+from hil.io.faults import IoFaultInjector
 from hil.io.sensors import SensorModel
 from hil.io.tx import SensorTransmitter
 
@@ -79,13 +80,16 @@ class SensorOutput:
         ]
         #: the sensor state at a step inside a fused run (filled by the fused loop, lockstep)
         self.snap = np.zeros(sk.N_S)
+        #: the run's fault injector when it holds sensor faults: the ADC samples the faulted
+        #: state it returns (None: the state itself, no cost)
+        self.faults: IoFaultInjector | None = None
 
     def reset(self) -> None:
         """A fresh schedule and counts (after a warm-up)."""
         self.transmitter = SensorTransmitter(self.codec)
 
     def encode_due(
-        self, now_ns: int, tick: int, overruns: int, *, snapshot: bool = False
+        self, now_ns: int, tick: int, overruns: int, *, snapshot: bool = False, t_s: float = 0.0
     ) -> list[can.Message]:
         """Sample the ADC once and encode every frame due at ``now_ns`` (sensor frames, status).
 
@@ -94,6 +98,7 @@ class SensorOutput:
         :param overruns: the overrun count for the status frame.
         :param snapshot: sample :attr:`snap` (the state of ``now_ns``, kept by the fused loop)
             instead of the current sensor state.
+        :param t_s: the sample's model time, s (the sensor faults are judged at it).
         :returns: the encoded (preallocated) messages, in a list reused by the next call.
         """
         out = self._msgs
@@ -105,7 +110,11 @@ class SensorOutput:
         for i in due:
             if i < self._n_sensor:
                 if not sampled:
-                    self.sensors.sample(self._counts, self.snap if snapshot else None)
+                    state = self.snap if snapshot else None
+                    if self.faults is not None:
+                        state = self.faults.apply_sensors(
+                            t_s, self.sensors.state if state is None else state)
+                    self.sensors.sample(self._counts, state)
                     sampled = True
                 measured, cols = self.sensors.measured, self.columns
                 for slot, m in self._frame_meas[i]:

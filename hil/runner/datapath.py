@@ -12,6 +12,7 @@ here knows which clock drives it, and nothing reads the ``realtime`` section.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import can
@@ -33,6 +34,7 @@ from hil.io.rx import CommandReceiver
 from hil.io.sensor_output import MEAS_COLUMNS, SENSOR_COLUMNS, SensorOutput
 from hil.io.sensors import SensorModel
 from hil.io.tx import SensorTransmitter
+from hil.runner.faults import RunFaults
 from hil.runner.fused import (
     C_N_STEPS,
     C_ROW,
@@ -77,7 +79,9 @@ class DataPath:
     :param with_ecu: True when commands come from an ECU over CAN; False for open-loop runs
         (ideal feed-forward fuel, MBT spark, ``actuators.open_loop``).
     :param record_rows: capacity of the signal record (rows); default: the scenario's duration.
-    :raises ConfigError: for a bad configuration, before anything runs.
+    :param faults: ``faults`` entries added to the scenario's own (the Python form of the YAML
+        list, docs/faults.md); none here and none in the scenario: no fault code runs at all.
+    :raises ConfigError: for a bad configuration or fault entry, before anything runs.
     :raises DbcError: for a DBC that does not fit the configuration.
     :raises ScenarioError: for a bad scenario.
     """
@@ -92,6 +96,7 @@ class DataPath:
         seed: int | None,
         with_ecu: bool,
         record_rows: int | None = None,
+        faults: Sequence[Any] = (),
     ) -> None:
         tree = cfg.tree
         self.cfg = cfg
@@ -111,11 +116,17 @@ class DataPath:
         #: what happened, in order: ``{"t_s", "step", "kind", "text"}`` (fail-safe, stall, ...)
         self.events: list[dict[str, Any]] = []
         self.extra = np.full(N_EXTRA, np.nan)
+        self._fault_entries = (*scenario.faults, *faults)
+        self._seed = seed
         self.commands = CommandInput(
             self.codec, self.actuators, self.io, self.compiled, self.u, self.extra[_N_MEAS:],
             with_ecu=with_ecu, events=self.events,
         )
         self.output = SensorOutput(self.codec, self.sensors, self.extra[:_N_MEAS], self._status)
+        #: the run's faults (None: none configured, and nothing of them runs)
+        self.faults: RunFaults | None = None
+        self._fault_bus: Any = None
+        self._build_faults()
         self.has_actuator_inputs = self.commands.has_actuator_inputs
         self.rec_every = max(1, round(record_period_s / self.dt_s))
         self.record_period_s = self.rec_every * self.dt_s
@@ -140,6 +151,59 @@ class DataPath:
         self._advance: Any = None
 
     # ---- the parts, for the runners and the report ------------------------------------------------
+    @property
+    def needs_python_path(self) -> bool:
+        """True when this run needs the Python data path of this module at every I/O event
+        (faults or E2E configured); False: nothing but the fault-free path runs, and a faster
+        fused lockstep path may take the run over."""
+        return self.faults is not None
+
+    def wrap_bus(self, bus: can.BusABC) -> can.BusABC:
+        """The bus the data path should send on and read from: ``bus`` behind the bus-fault
+        gateway when bus faults are configured, else ``bus`` itself.
+
+        :raises ConfigError: a bus fault on a frame the HIL neither sends nor reads.
+        """
+        if self.faults is None or not self.faults.can_faults:
+            return bus
+        codec = self.codec
+        tx = [(f.dbc, f.counter, None) for f in codec.tx_frames]
+        rx = [(f.dbc, f.counter, None) for f in codec.command_frames.values()]
+        self._fault_bus = self.faults.wrap_bus(bus, tx, rx)
+        return self._fault_bus
+
+    def _build_faults(self) -> None:
+        """(Re)build the faults from their entries and hand them to the command input and the
+        sensor output (again after a warm-up: its samples must not start a window or hold a
+        stuck value)."""
+        if not self._fault_entries:
+            return
+        tree = self.cfg.tree
+        faults = self.faults = RunFaults(self._fault_entries, seed=self._seed,
+                                         vref_v=float(tree["sensors"]["adc"]["vref_v"]),
+                                         actuators=self.actuators)
+        self.commands.faults = faults.io if faults.has_actuator_faults else None
+        if faults.has_actuator_faults:
+            self.commands.compose_snapshot()
+        self.output.faults = faults.io if faults.has_sensor_faults else None
+        self._fault_bus = None
+
+    def _fault_step(self, t_s: float) -> None:
+        """Bus faults' clock, delayed frames due, fault events: at every I/O event with faults."""
+        faults = self.faults
+        assert faults is not None
+        faults.now_ns = ns_of(t_s)
+        if self._fault_bus is not None:
+            self._fault_bus.poll()
+        for e in faults.events(t_s):
+            verb = "started" if e.event == "fault_started" else "ended"
+            self.events.append({
+                "t_s": e.t_s, "step": self.step_index, "kind": e.event,
+                "text": f"fault {verb} at t = {e.t_s:.4f} s: {e.kind} on {e.target} "
+                        f"(faults[{e.index}])",
+                "target": e.target, "fault": e.kind, "index": e.index,
+            })
+
     @property
     def receiver(self) -> CommandReceiver:
         """The command receiver of the command input."""
@@ -194,6 +258,7 @@ class DataPath:
         self.commands.reset()
         self.output.reset()
         self.engine.clear_stall()
+        self._build_faults()
 
     # ---- one tick -------------------------------------------------------------------------------
     def service_commands(
@@ -207,6 +272,8 @@ class DataPath:
         :param rx_budget_ns: wall-time budget of the drain (0: bounded by count only).
         """
         k = self.step_index
+        if self.faults is not None:
+            self._fault_step(k * self.dt_s)
         self.commands.service(bus, now_ns, k * self.dt_s, k, drain=drain, rx_budget_ns=rx_budget_ns)
 
     def advance(self, n_steps: int, snap_step: int = -1) -> int:
@@ -242,7 +309,8 @@ class DataPath:
         return status
 
     def encode_due_frames(
-        self, now_ns: int, tick: int, overruns: int, *, snapshot: bool = False
+        self, now_ns: int, tick: int, overruns: int, *, snapshot: bool = False,
+        t_s: float | None = None,
     ) -> list[can.Message]:
         """The sensor output's frames due at ``now_ns`` (see :meth:`SensorOutput.encode_due`).
 
@@ -250,8 +318,14 @@ class DataPath:
         :param tick: the tick count for the status frame.
         :param overruns: the overrun count for the status frame.
         :param snapshot: sample the state kept by :meth:`advance` at ``snap_step``.
+        :param t_s: the model time of the sample (default: the current step's); the faults'
+            clock.
         """
-        return self.output.encode_due(now_ns, tick, overruns, snapshot=snapshot)
+        if self.faults is None:
+            return self.output.encode_due(now_ns, tick, overruns, snapshot=snapshot)
+        t = self.step_index * self.dt_s if t_s is None else t_s
+        self._fault_step(t)
+        return self.output.encode_due(now_ns, tick, overruns, snapshot=snapshot, t_s=t)
 
     def send_frames(self, bus: can.BusABC, msgs: list[can.Message]) -> int:
         """Send encoded frames; errors are counted per frame, never raised.
@@ -274,6 +348,11 @@ class DataPath:
         order = log_columns((*SENSOR_COLUMNS, *EXTRA_COLUMNS))
         index = [stored.index(name) for name in order]
         data = np.ascontiguousarray(self.rec[: self.rec_row][:, index])
+        if self.faults is not None:  # the fault columns, from the windows at each row's time
+            t = data[:, order.index("time_s")]
+            data = np.hstack([data, self.faults.column_values(t)])
+            order = (*order, *self.faults.columns())
+            info = {**info, "faults": self.faults.summary()}
         events = [str(e["text"]) for e in self.events]
         return SimResult(columns=order, data=data, events=events, info=info,
                          event_records=[dict(e) for e in self.events])

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import time
 import uuid
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,7 @@ def simulate(
     seed: int | None = 0,
     duration_s: float | None = None,
     bus_log: str | Path | None = None,
+    faults: Sequence[Any] = (),
 ) -> SimResult:
     """Run ``scenario`` offline and return the signal log.
 
@@ -60,6 +62,8 @@ def simulate(
     :param duration_s: run length (default: the scenario's ``duration_s``).
     :param bus_log: lockstep only: write every frame on the virtual bus through python-can's
         writers (``.blf``, ``.asc``, ``.log``, ...), time-stamped in virtual time.
+    :param faults: ``faults`` entries added to the scenario's own (docs/faults.md), e.g.
+        ``[{"at_s": 1.5, "target": "sensors.map", "kind": "short_to_ground"}]``.
     :raises ConfigError, ScenarioError, DbcError, CalibrationError: for bad input.
     :raises ModelError: when the plant state becomes non-finite or leaves its pressure range.
     """
@@ -68,7 +72,7 @@ def simulate(
     dp = DataPath(
         cfg, scenario, dt_s=step_s, record_period_s=record_period_s, seed=seed,
         with_ecu=ecu is not None,
-        record_rows=math.ceil(length_s / record_period_s) + 2,
+        record_rows=math.ceil(length_s / record_period_s) + 2, faults=faults,
     )
     dp.initialise()
     n_total = round(length_s / dp.dt_s)
@@ -101,7 +105,9 @@ def simulate(
 def _run_plant(dp: DataPath, n_total: int) -> None:
     # actuator inputs of the scenario (IAC, EGR, spark...) are sampled every 5 ms, as a
     # controller would hold them; without any, the fused loop takes long chunks
-    chunk = round(_ACTUATOR_PERIOD_S / dp.dt_s) if dp.has_actuator_inputs else _PLANT_CHUNK_STEPS
+    # (and so are actuator faults, the last writer)
+    fine = dp.has_actuator_inputs or dp.faults is not None
+    chunk = round(_ACTUATOR_PERIOD_S / dp.dt_s) if fine else _PLANT_CHUNK_STEPS
     chunk = max(1, chunk)
     while dp.step_index < n_total:
         dp.service_commands(None, 0)
@@ -135,7 +141,9 @@ class _Lockstep:
         hyper_ns = math.lcm(round(cal.period_s * 1e9), *periods_ns)
         self._hyper_steps = math.lcm(hyper_ns, dp.dt_ns) // dp.dt_ns
         channel = f"hil-lockstep-{uuid.uuid4().hex}"
-        self.hil_bus = LockstepBus(channel=channel)
+        self.raw_hil_bus = LockstepBus(channel=channel)
+        #: the HIL's side: the bus itself, or behind the bus-fault gateway
+        self.hil_bus = dp.wrap_bus(self.raw_hil_bus)
         self.ecu_bus = LockstepBus(channel=channel)
 
     def run(self, n_total: int) -> None:
@@ -173,6 +181,7 @@ class _Lockstep:
                 self._send_due(pending, snapshot=True)
         finally:
             hil_bus.shutdown()
+            self.raw_hil_bus.shutdown()
             ecu_bus.shutdown()
             if self.writer is not None:
                 self.writer.stop()
@@ -192,8 +201,8 @@ class _Lockstep:
 
     def _send_due(self, step: int, *, snapshot: bool) -> None:
         dp = self.dp
-        frames = dp.encode_due_frames(step * dp.dt_ns, step, 0, snapshot=snapshot)
         t_s = step * dp.dt_s
+        frames = dp.encode_due_frames(step * dp.dt_ns, step, 0, snapshot=snapshot, t_s=t_s)
         for frame in frames:
             frame.timestamp = t_s  # virtual time on the bus (and in a bus log)
             if self.writer is not None:

@@ -63,6 +63,8 @@ class TargetOptions:
     verbose: bool = True
     #: seconds of the host-floor probe before the run (:func:`hil.rt.attribution.probe_host_floor`)
     host_floor_s: float | None = None
+    #: ``faults`` entries added to the scenario's own (docs/faults.md)
+    faults: tuple[Any, ...] = ()
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> TargetOptions:
@@ -213,7 +215,7 @@ def prepare(cfg: Config, options: TargetOptions) -> tuple[DataPath, Scenario, fl
         cfg, scenario, dt_s=float(cfg.get("realtime.period_s")),
         record_period_s=options.record_period_s, seed=options.seed,
         with_ecu=not options.open_loop,
-        record_rows=math.ceil(log_s / options.record_period_s) + 2,
+        record_rows=math.ceil(log_s / options.record_period_s) + 2, faults=options.faults,
     )
     dp.initialise()
     _warm_up(dp)
@@ -278,6 +280,8 @@ def run_target(
         # no kernel filters: a frame with an unknown id must reach the receiver to be counted
         # (the drain is bounded per tick, so foreign traffic cannot starve the loop)
         bus = open_bus(**bus_config)
+    raw_bus = bus
+    bus = dp.wrap_bus(bus)  # behind the bus-fault gateway when bus faults are configured
     writer: can.Listener | None = None
     if options.bus_log:
         Path(options.bus_log).parent.mkdir(parents=True, exist_ok=True)
@@ -301,7 +305,7 @@ def run_target(
         )
     violation: HilError | None = None
     try:
-        _discard_queued(bus)
+        _discard_queued(raw_bus)
         loop.run(duration_s=duration_s)
     except HilError as err:  # RealTimeViolation under the stop policy: report, then re-raise
         violation = err
@@ -310,8 +314,10 @@ def run_target(
             restore()
         if writer is not None:
             writer.stop()
+        if bus is not raw_bus:
+            bus.shutdown()  # the gateway's front (leaves the real bus alone)
         if own_bus:
-            bus.shutdown()
+            raw_bus.shutdown()
     assert loop.result is not None
     # the loop's events (fail-safe, stall, violations) are in loop.result already
     report = build_report(loop.result, config_digest=cfg.digest, can=dp.can_counters(),
@@ -319,6 +325,8 @@ def run_target(
     report["run"]["scenario"] = str(scenario.source or options.scenario)
     report["run"]["model_time_s"] = dp.step_index * dp.dt_s
     report["run"]["engine_stalled_at_s"] = dp.stalled_at_s
+    if dp.faults is not None:
+        report["faults"] = dp.faults.summary()
     if options.report:
         path = write_report(report, options.report)
         try:

@@ -78,7 +78,7 @@ __all__ = [
     "sample_into",
 ]
 
-TOP_LEVEL_KEYS = ("description", "duration_s", "initial", "inputs", "loop")
+TOP_LEVEL_KEYS = ("description", "duration_s", "faults", "initial", "inputs", "loop")
 _INITIAL_STATE = {"speed_rpm": Num(0.0, 10000.0, unit="rpm"), "map_kpa": Num(2.0, 150.0, unit="kPa")}
 
 
@@ -102,6 +102,9 @@ class Scenario:
     source: str = ""
     description: str = ""
     digest: str = field(default="")
+    #: the ``faults:`` entries as written (mappings); validated by the run that applies them
+    #: (:mod:`hil.runner.faults`: the catalogues live in ``hil.can`` and ``hil.io``)
+    faults: tuple[Any, ...] = ()
 
     def compile(self) -> CompiledScenario:
         """The flat-array form for njit loops (see :mod:`hil.scenario.compiled`)."""
@@ -215,6 +218,14 @@ def parse_scenario(tree: Any, origin: str = "<scenario>", base_dir: str | Path =
         raise scenario_error(origin, "description", "a string", description)
     initial = _parse_initial(tree.get("initial", "steady"), origin)
     inputs = _parse_inputs(tree["inputs"], origin, Path(base_dir))
+    faults = tree.get("faults") or []
+    if not isinstance(faults, list) or not all(isinstance(e, dict) for e in faults):
+        raise scenario_error(origin, "faults", "a list of fault entries (mappings with at_s, "
+                             "target, kind; docs/faults.md)", faults)
+    digest = _digest(duration_s, initial, loop, inputs, description.strip())
+    if faults:  # a fault-free scenario keeps the digest it had before faults existed
+        blob = json.dumps([digest, faults], sort_keys=True, default=str)
+        digest = hashlib.sha256(blob.encode()).hexdigest()[:16]
     return Scenario(
         duration_s=duration_s,
         initial=initial,
@@ -222,7 +233,8 @@ def parse_scenario(tree: Any, origin: str = "<scenario>", base_dir: str | Path =
         inputs=inputs,
         source=origin,
         description=description.strip(),
-        digest=_digest(duration_s, initial, loop, inputs, description.strip()),
+        digest=digest,
+        faults=tuple(faults),
     )
 
 

@@ -26,7 +26,7 @@ def inputs(**kw: Any) -> dict[str, Any]:
 CASES = [
     # top level
     ({"duration_s": 1.0, "inputs": OK_INPUTS, "seed": 3},
-     "s.yaml: seed: unknown key (known keys here: description, duration_s, initial, inputs, loop)"),
+     "s.yaml: seed: unknown key (known keys here: description, duration_s, faults, initial, inputs, loop)"),
     ({"inputs": OK_INPUTS}, "s.yaml: duration_s: missing key"),
     ({"duration_s": -1.0, "inputs": OK_INPUTS},
      "s.yaml: duration_s: expected a number > 0 s, got -1.0"),
