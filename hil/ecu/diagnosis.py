@@ -10,8 +10,10 @@ frames failed their E2E check. Every step (every ``ecu.period_s``, in front of t
    frame lost (older than ``frame_timeout_s``, after it was once received) or invalid.
 2. **Debounce.** A code is set once its condition held for ``debounce_s`` (``plausibility_debounce_s``
    for P0101) and healed once it was absent for ``heal_s``. Codes keep the order they were set in.
-3. **Substitutes and limp home.** While a code is set (from the step it sets in) its input is
-   replaced: MAP by the estimate
+3. **Substitutes and limp home.** While a code is set, and for a circuit (range) code already
+   from the first sample out of range (the code waits for the debounce, the substitute does not:
+   a MAF shorted to Vref would otherwise flood the engine for 0.1 s), its input is replaced:
+   MAP by the estimate
    ``baro * ratio(speed, TPS)`` (the ``map_model_*`` table), MAF by the speed-density air flow
    (so an ``ams`` ECU fuels by speed-density), coolant / intake / ambient temperature and baro by
    their defaults, and the EGO voltage by NaN, which the controller's input conditioning treats

@@ -141,6 +141,14 @@ def _low(x: float, dc: np.ndarray, at: int) -> bool:
     return not x >= dc[at]  # NaN is low
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _circuit(on: np.ndarray, cond: np.ndarray, k: int) -> bool:
+    """The low/high circuit pair at ``k``: set, or its condition present in this step (the
+    substitute takes over at the first out-of-range sample; only the code waits for the debounce,
+    so a MAF shorted to Vref does not flood the engine for 0.1 s before the code sets)."""
+    return on[k] != 0.0 or on[k + 1] != 0.0 or cond[k] != 0.0 or cond[k + 1] != 0.0
+
+
 @njit(cache=True, error_model="numpy")
 def diag_step(dc: np.ndarray, st: np.ndarray, codes: np.ndarray, cond: np.ndarray,
               sd_cal: np.ndarray, tables: np.ndarray, offsets: np.ndarray,
@@ -237,11 +245,11 @@ def diag_step(dc: np.ndarray, st: np.ndarray, codes: np.ndarray, cond: np.ndarra
     # ---- substitutes ----------------------------------------------------------------------
     on = codes[R_ON]
     limp = 0
-    if on[K_P2228] != 0.0 or on[K_P2229] != 0.0:
+    if _circuit(on, cond, K_P2228):
         baro = dc[D_DEF_BARO]
         sub[lay.I_BARO_KPA] = baro
         limp |= LIMP_BARO_DEFAULT
-    if on[K_P0107] != 0.0 or on[K_P0108] != 0.0:
+    if _circuit(on, cond, K_P0107):
         sub[lay.I_MAP_KPA] = baro * lookup2d(tables, offsets, T_MAP_MODEL, rpm, tps)
         limp |= LIMP_MAP_MODEL
     for hot_code, slot, flag, at in ((K_P0112, lay.I_MANIFOLD_TEMP_DEGC,
@@ -250,10 +258,10 @@ def diag_step(dc: np.ndarray, st: np.ndarray, codes: np.ndarray, cond: np.ndarra
                                       D_DEF_ECT),
                                      (K_P0072, lay.I_AMBIENT_TEMP_DEGC, LIMP_AMBIENT_DEFAULT,
                                       D_DEF_AMB)):
-        if on[hot_code] != 0.0 or on[hot_code + 1] != 0.0:
+        if _circuit(on, cond, hot_code):
             sub[slot] = dc[at]
             limp |= flag
-    if on[K_P0131] != 0.0 or on[K_P0132] != 0.0:
+    if _circuit(on, cond, K_P0131):
         sub[lay.I_EGO_V] = math.nan  # the controller's conditioning: implausible, loop open
         limp |= LIMP_EGO_OPEN_LOOP
     if on[K_P0335] != 0.0:
@@ -261,7 +269,7 @@ def diag_step(dc: np.ndarray, st: np.ndarray, codes: np.ndarray, cond: np.ndarra
 
     # ---- the ECU's own speed-density air flow: every step while it replaces the MAF, else
     # every D_SD_EVERY steps for the plausibility check (its 1 s debounce needs no more)
-    maf_sub = on[K_P0102] != 0.0 or on[K_P0103] != 0.0 or on[K_P0101] != 0.0
+    maf_sub = _circuit(on, cond, K_P0102) or on[K_P0101] != 0.0
     st[X_SD_COUNTDOWN] -= 1.0
     if maf_sub or st[X_SD_COUNTDOWN] <= 0.0:
         st[X_SD_COUNTDOWN] = dc[D_SD_EVERY]

@@ -139,25 +139,26 @@ class ReferenceDiagnosis:
         cond[_P0101] = self._implausible
         self._debounce_all(cond, t_s)
         on = self._on
-        # the substitutes of the codes set (including those set in this step)
+        # the substitutes of the codes set (including those set in this step), and of a circuit
+        # whose condition is present now (before its code sets)
         limp = 0
-        if on[_P2228] or on[_P2229]:
+        if on[_P2228] or on[_P2229] or cond[_P2228] or cond[_P2229]:
             baro = c.default_baro_kpa
             sub[lay.I_BARO_KPA] = baro
             limp |= LIMP_BARO_DEFAULT
-        if on[_P0107] or on[_P0108]:
+        if on[_P0107] or on[_P0108] or cond[_P0107] or cond[_P0108]:
             sub[lay.I_MAP_KPA] = baro * self._map_model(rpm, tps)
             limp |= LIMP_MAP_MODEL
-        if on[_P0112] or on[_P0113]:
+        if on[_P0112] or on[_P0113] or cond[_P0112] or cond[_P0113]:
             sub[lay.I_MANIFOLD_TEMP_DEGC] = c.default_manifold_temp_degc
             limp |= LIMP_MANIFOLD_TEMP_DEFAULT
-        if on[_P0117] or on[_P0118]:
+        if on[_P0117] or on[_P0118] or cond[_P0117] or cond[_P0118]:
             sub[lay.I_COOLANT_TEMP_DEGC] = c.default_coolant_temp_degc
             limp |= LIMP_COOLANT_DEFAULT
-        if on[_P0072] or on[_P0073]:
+        if on[_P0072] or on[_P0073] or cond[_P0072] or cond[_P0073]:
             sub[lay.I_AMBIENT_TEMP_DEGC] = c.default_ambient_temp_degc
             limp |= LIMP_AMBIENT_DEFAULT
-        if on[_P0131] or on[_P0132]:
+        if on[_P0131] or on[_P0132] or cond[_P0131] or cond[_P0132]:
             sub[lay.I_EGO_V] = math.nan
             limp |= LIMP_EGO_OPEN_LOOP
         if on[_P0335]:
@@ -166,7 +167,7 @@ class ReferenceDiagnosis:
         # the ECU's own speed-density air flow, on the substituted MAP and temperature: every
         # step while it replaces the MAF, else every SD_EVERY steps for the plausibility check
         # (its 1 s debounce does not need more; the controller call is most of a step's cost)
-        maf_sub = on[_P0102] or on[_P0103] or on[_P0101]
+        maf_sub = on[_P0102] or on[_P0103] or cond[_P0102] or cond[_P0103] or on[_P0101]
         self._sd_countdown -= 1
         if maf_sub or self._sd_countdown <= 0:
             self._sd_countdown = SD_EVERY
