@@ -128,5 +128,5 @@ def test_shipped_suite_is_valid() -> None:
     files = collect_files([Path(__file__).resolve().parents[2] / "configs" / "testcases"])
     cases = [c for f in files for c in load_case_file(f)]
     assert len([c for c in cases if not c.excluded]) >= 12
-    assert all(c.excluded for c in cases if "diagnosis" in c.file)
+    assert not [c.name for c in cases if c.excluded]  # the diagnosis cases run since it exists
     assert {"dtc"} <= {e.kind for c in cases for e in c.expectations}
