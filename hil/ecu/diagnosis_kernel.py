@@ -22,6 +22,8 @@ from hil.ecu.packed import pack_calibration
 from hil.ecu.tables import lookup2d
 
 N_DTC: Final = len(DTC_CODES)
+#: the slack of the debounce and heal comparisons, s (far below any step)
+TIME_EPS_S: Final = 1e-9
 (K_P0101, K_P0102, K_P0103, K_P0107, K_P0108, K_P0112, K_P0113, K_P0117, K_P0118, K_P0122,
  K_P0123, K_P0131, K_P0132, K_P0072, K_P0073, K_P2228, K_P2229, K_P0335, K_P0336, K_U1100,
  K_U1101, K_U1400, K_U1401) = range(N_DTC)
@@ -225,7 +227,9 @@ def diag_step(dc: np.ndarray, st: np.ndarray, codes: np.ndarray, cond: np.ndarra
                 codes[R_ABSENT, k] = math.nan
                 if math.isnan(codes[R_SINCE, k]):
                     codes[R_SINCE, k] = t_s
-                if codes[R_ON, k] == 0.0 and t_s - codes[R_SINCE, k] >= dc[D_DEBOUNCE + k]:
+                # TIME_EPS_S: 20 steps of 5 ms are 0.1 s, whatever the rounding of k * 0.005
+                if (codes[R_ON, k] == 0.0
+                        and t_s - codes[R_SINCE, k] >= dc[D_DEBOUNCE + k] - TIME_EPS_S):
                     codes[R_ON, k] = 1.0
                     codes[R_EVER, k] = 1.0
                     codes[R_SEQ, k] = st[X_SEQ]
@@ -235,7 +239,7 @@ def diag_step(dc: np.ndarray, st: np.ndarray, codes: np.ndarray, cond: np.ndarra
                 if codes[R_ON, k] != 0.0:
                     if math.isnan(codes[R_ABSENT, k]):
                         codes[R_ABSENT, k] = t_s
-                    if t_s - codes[R_ABSENT, k] >= heal:
+                    if t_s - codes[R_ABSENT, k] >= heal - TIME_EPS_S:
                         codes[R_ON, k] = 0.0
                         codes[R_ABSENT, k] = math.nan
             if codes[R_ON, k] != 0.0:

@@ -260,11 +260,10 @@ class EcuNode:
             LOGGER.debug("%s send failed: %s", self._command.name, err)
         diag = self.diag_message(t_s)
         if diag is not None:
-            try:
+            try:  # frames_sent counts the command frames (one per cycle); counts["diag_sent"] these
                 bus.send(diag)
-                stats.frames_sent += 1
-            except can.CanError as err:
-                stats.tx_errors += 1
+            except can.CanError as err:  # stats count the command frame's errors
+                self.counts["diag_sent"] -= 1
                 LOGGER.debug("diagnosis frame send failed: %s", err)
 
     # ---- diagnosis ------------------------------------------------------------------------------

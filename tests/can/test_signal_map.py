@@ -141,7 +141,7 @@ def test_commands_in_one_frame_and_no_double_use(dbc: Dbc) -> None:
 
 def test_unknown_keys_and_forms(dbc: Dbc) -> None:
     assert error_of(dbc, {"sensor": {}}) == (
-        "can.signal_map: unknown key 'sensor' (known: commands, frames, nodes, sensors, status)")
+        "can.signal_map: unknown key 'sensor' (known: commands, diagnosis, frames, nodes, sensors, status)")
     assert error_of(dbc, {"sensors": {"rpm": "A.B"}}) == (
         "can.signal_map: sensors.rpm: unknown quantity (known: speed_rpm, map_kpa, maf_g_s, maf_v,"
         " throttle_deg, ego_v, ego_lambda, ego_afr, manifold_temp_degc, coolant_temp_degc, "

@@ -127,7 +127,10 @@ def test_map_short_to_ground_substitutes_the_estimate(diag: Diagnosis) -> None:
     bad = good.copy()
     bad[lay.I_MAP_KPA] = MAP_GND
     sub = diag.step(bad, t)
-    assert sub[lay.I_MAP_KPA] == MAP_GND and diag.limp == 0  # not yet debounced
+    # the substitute takes over at the first sample out of range; the code waits for the debounce
+    ratio = diag.map_estimate_kpa(2500.0, 8.0, 1.0)
+    assert sub[lay.I_MAP_KPA] == pytest.approx(101.3 * ratio) and diag.limp & LIMP_MAP_MODEL
+    assert not diag.is_active("P0107")
     run(diag, bad, t + DT, t + 0.2)
     sub = diag.step(bad, t + 0.2)
     ratio = diag.map_estimate_kpa(2500.0, 8.0, 1.0)

@@ -199,7 +199,7 @@ class ReferenceDiagnosis:
                 absent[k] = math.nan
                 if since[k] != since[k]:  # NaN: the condition begins now
                     since[k] = t_s
-                if not on[k] and t_s - since[k] >= debounce[k]:
+                if not on[k] and t_s - since[k] >= debounce[k] - 1e-9:
                     on[k] = True
                     self._order.append(k)
                     self._ever.add(k)
@@ -208,7 +208,7 @@ class ReferenceDiagnosis:
                 if on[k]:
                     if absent[k] != absent[k]:
                         absent[k] = t_s
-                    if t_s - absent[k] >= heal:
+                    if t_s - absent[k] >= heal - 1e-9:
                         on[k] = False
                         absent[k] = math.nan
                         self._order.remove(k)

@@ -16,6 +16,7 @@ import itertools
 import math
 import struct
 from collections.abc import Iterator
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -324,7 +325,10 @@ def test_node_frames_match_former_encoding(default_tree: dict[str, Any], db: Any
     from hil.ecu import EcuNode
 
     cal = _variant(default_tree, **VARIANTS[variant])
-    node, former = EcuNode(db, cal), _FormerNode(db, cal)
+    # the controller's encoding path: the diagnosis would substitute the random out-of-range
+    # inputs this test feeds (tests/ecu/test_diagnosis_node.py covers the node with it)
+    plain = replace(cal, diagnosis=replace(cal.diagnosis, enabled=False))
+    node, former = EcuNode(db, plain), _FormerNode(db, cal)
     engine1, engine2 = db.get_message_by_name("HIL_Engine1"), db.get_message_by_name("HIL_Engine2")
     rng = np.random.default_rng(7)
     faults: set[int] = set()

@@ -115,14 +115,16 @@ def test_run_realtime_answers_sensor_frames(db: Any, cal: EcuCalibration, buses:
             # step, and a busy host may hold the thread off for seconds
             msg = hil_bus.recv(timeout=300.0)
             assert msg is not None
-            replies.append(msg)
+            if msg.arbitration_id == 0x200:  # ECU_Diag goes out too, every 100 ms
+                replies.append(msg)
     finally:
         stop.set()
         thread.join(timeout=5.0)
     assert not thread.is_alive()
     stats = result["stats"]
     while (msg := hil_bus.recv(timeout=0.0)) is not None:
-        replies.append(msg)
+        if msg.arbitration_id == 0x200:
+            replies.append(msg)
     command = db.get_message_by_name("ECU_Command")
     decoded = [command.decode(m.data) for m in replies]
     assert len(replies) == stats.frames_sent == stats.cycles
@@ -162,7 +164,8 @@ def test_ecu_process_on_virtual_bus(db: Any) -> None:
                                 duration_s=0.05)
         replies = []
         while (msg := hil_bus.recv(timeout=0.0)) is not None:
-            replies.append(msg)
+            if msg.arbitration_id == 0x200:  # not ECU_Diag
+                replies.append(msg)
     assert stats.cycles >= 1 and stats.frames_sent == stats.cycles == len(replies)
     assert all(m.arbitration_id == 0x200 for m in replies)
     assert "cycles" in str(stats)

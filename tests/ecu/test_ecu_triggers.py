@@ -45,6 +45,7 @@ class ScriptedBus:
         self.clock = clock
         self.frames = sorted(frames, key=lambda f: f[0])
         self.sent: list[tuple[int, can.Message]] = []
+        self.diag_sent = 0
         self.send_cost_ns: dict[int, int] = {}
         self.on_send: Callable[[int], None] | None = None
 
@@ -58,6 +59,9 @@ class ScriptedBus:
         return None
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if msg.arbitration_id == 0x202:  # ECU_Diag (tests/ecu/test_diagnosis_node.py): not timed
+            self.diag_sent += 1
+            return
         n = len(self.sent)
         self.clock.now_ns += self.send_cost_ns.get(n, 0)
         self.sent.append((self.clock.now_ns, can.Message(arbitration_id=msg.arbitration_id,

@@ -114,7 +114,9 @@ def test_sensor_fault_sets_its_code_and_limp_home_keeps_the_engine_running(
     r = closed_loop(f"[{fault}]", t_end_s=3.0)
     t = r["t"]
     assert r["history"] == [code]
-    assert 1.0 < float(t[np.asarray(r["limp"]) > 0][0]) <= 1.0 + 0.1 + 0.011
+    # the substitute takes over at the first faulty sample (within a frame period), the code
+    # after its debounce
+    assert 1.0 <= float(t[np.asarray(r["limp"]) > 0][0]) <= 1.0 + 0.011
     late = t > 2.0
     assert r["af_port"][late].min() >= 12.0 and r["af_port"][late].max() <= 17.0
     assert r["speed_rpm"][late].min() > 500.0
