@@ -264,14 +264,22 @@ class E2eReceiver:
     ``timeout_s`` is configured, each full ``timeout_s`` without a frame is one NONEWDATA check.
 
     :param config: the frame's validated :class:`E2eConfig`.
+    :param errors_to_sm: True (the library's form): every checked frame feeds the state machine,
+        ERROR ones too. False (what the runs use, :mod:`hil.can.e2e_link`): a frame that fails
+        its CRC or length is counted and rejected but takes no window slot of its own, and does
+        not restart the timeout; a timeout period in which only such frames came feeds one
+        ERROR instead of NONEWDATA. A flood of foreign frames on the id then cannot push the
+        genuine stream out of VALID, and a wholly corrupt stream still goes INVALID.
     """
 
-    def __init__(self, config: E2eConfig) -> None:
+    def __init__(self, config: E2eConfig, *, errors_to_sm: bool = True) -> None:
         self.config = config
         self.checker = E2eChecker(config)
         self.sm = E2eStateMachine(config.sm)
         self._timeout_ns = 0 if config.timeout_s is None else round(config.timeout_s * 1e9)
         self._last_ns: int | None = None
+        self._errors_to_sm = errors_to_sm
+        self._error_pending = False  # errors_to_sm False: an ERROR frame since the last check
         self.accepted = 0
         """Frames whose data was accepted (status OK/OKSOMELOST and state VALID)."""
         self.rejected = 0
@@ -288,6 +296,7 @@ class E2eReceiver:
         self.checker.reset()
         self.sm.reset()
         self._last_ns = None
+        self._error_pending = False
 
     def receive(self, data: bytes | bytearray, now_ns: int) -> bool:
         """Check a received frame, feed the state machine, return whether to apply its data.
@@ -297,7 +306,12 @@ class E2eReceiver:
         """
         status = self.checker.check(data, new_data=True)
         self.last_status = status
+        if status is _ERROR and not self._errors_to_sm:
+            self._error_pending = True
+            self.rejected += 1
+            return False
         self._last_ns = now_ns
+        self._error_pending = False
         state = self.sm.update(status)
         ok = state is _VALID and (status is _OK or status is _OKSOMELOST)
         if ok:
@@ -325,7 +339,11 @@ class E2eReceiver:
                 self._last_ns = now_ns
                 break
             self._last_ns += self._timeout_ns
-            self.last_status = self.checker.check(b"", new_data=False)
+            if self._error_pending:  # only failing frames in this period: one ERROR check
+                self._error_pending = False
+                self.last_status = _ERROR
+            else:
+                self.last_status = self.checker.check(b"", new_data=False)
             self.sm.update(self.last_status)
             fed += 1
         return fed

@@ -23,6 +23,7 @@ import can
 import numpy as np
 
 from hil.can.dbc import Dbc
+from hil.can.e2e_link import E2eLink
 from hil.can.layout import FrameLayout
 from hil.can.scaled import base_payload
 from hil.can.signal_map import COMMANDS, EGO_QUANTITIES, CanMap, resolve
@@ -143,6 +144,13 @@ class EcuNode:
         #: frame counters: received (known), ignored (unknown id, remote or error frame),
         #: rejected (known id that failed to decode, e.g. too short), sent
         self.counts: dict[str, int] = {"received": 0, "ignored": 0, "rejected": 0, "sent": 0}
+        # AUTOSAR E2E from the map (frames.<name>.e2e): protect the command, check the HIL's
+        # frames; a frame it rejects is not decoded (its age grows: the stale handling applies)
+        link = E2eLink(cmap, "ecu")
+        #: the E2E link (None: no frame protected); ``e2e.valid(frame_id)`` per checked frame
+        self.e2e: E2eLink | None = link if link.active else None
+        if self.e2e is not None:
+            self.counts["e2e_rejected"] = 0
 
     def _ages(self, t_s: float) -> tuple[float, float]:
         """``(engine1_age_s, engine2_age_s)``: the age of the oldest frame of each group (0 for a
@@ -164,6 +172,10 @@ class EcuNode:
             return
         arrival_s = self._now_s if t_s is None else t_s
         ident = msg.arbitration_id
+        if self.e2e is not None and not self.e2e.check(ident, msg.is_extended_id, msg.data,
+                                                       round(arrival_s * 1e9)):
+            self.counts["e2e_rejected"] += 1
+            return
         entry = self._rx.get(ident)
         if entry is not None and entry[0] == msg.is_extended_id:
             if entry[1].decode_into(msg.data, self._latest):
@@ -223,6 +235,9 @@ class EcuNode:
             self._alive = (self._alive + 1) % self._alive_modulus
         frame = self._frame
         frame.data = self._cmd_packer.encode(values, self._cmd_base)
+        if self.e2e is not None:  # E2E counter and CRC, then the timeouts of the checked frames
+            self.e2e.protect(frame.arbitration_id, frame.is_extended_id, frame.data)
+            self.e2e.poll(round(t_s * 1e9))
         frame.timestamp = t_s
         self.counts["sent"] += 1
         return frame

@@ -45,6 +45,7 @@ from typing import Any, Final
 import can
 import numpy as np
 
+from hil.can.e2e_link import E2eLink
 from hil.engine import layout as lay
 from hil.io.actuators import ActuatorModel, Commands
 from hil.io.codec import Codec
@@ -117,6 +118,8 @@ class CommandInput:
         self._scen = np.full(N_INPUTS, np.nan)
         #: io.fail_safe as the actuator model takes it (spark, IAC, EGR, injectors_off)
         self._fail_safe_cfg = dataclasses.asdict(policy.fail_safe)
+        #: the HIL side's E2E link for the command frames (None: none), kept across resets
+        self.e2e: E2eLink | None = None
         self.receiver = CommandReceiver(codec, actuators, policy.command_timeout_s)
         #: plant-input slots of the commands the signal map does not carry, and their open-loop
         #: values (writer 1): writer 2 leaves them open loop
@@ -136,7 +139,8 @@ class CommandInput:
 
     def reset(self) -> None:
         """Forget the run so far (after a warm-up): receiver, fail-safe state, clamp counts."""
-        self.receiver = CommandReceiver(self.codec, self.actuators, self.policy.command_timeout_s)
+        self.receiver = CommandReceiver(self.codec, self.actuators, self.policy.command_timeout_s,
+                                        e2e=self.e2e)
         #: the target holds the fail-safe outputs until the first valid command arrives; an
         #: *entry* is counted only when commands stop after there were some
         self.fail_safe = self.with_ecu
@@ -274,6 +278,7 @@ class CommandInput:
             "rx_read_while_waiting": rx.read_while_waiting,
             "fail_safe_entries": self.fail_safe_entries,
             "clamped_commands": dict(self.actuators.clamped),
+            **({"e2e": rx.e2e.summary()} if rx.e2e is not None else {}),
         }
 
 

@@ -15,7 +15,10 @@ Rejection reasons (the deadline report's ``can`` section):
   accepted whatever its counter; a rejected frame's counter becomes the reference, so a frozen
   counter stays rejected while one lost frame costs one frame only. A frame the signal map gives
   no counter is not checked;
-- ``out_of_range``: accepted, but at least one command was clamped to its limit.
+- ``out_of_range``: accepted, but at least one command was clamped to its limit;
+- ``e2e_rejected`` (frames under AUTOSAR E2E only, :mod:`hil.can.e2e_link`): the E2E receiver did
+  not accept it (CRC, DataID, counter, or the state machine not VALID); a wrong length counts as
+  ``bad_length``. Such a frame never uses the alive-counter rule above.
 
 Frames the HIL itself sends (a bus that loops frames back, like ``udp_multicast``) are counted as
 ``own_echo`` under the pseudo frame ``"unknown"``, not as rejections. Silence is judged *after*
@@ -30,12 +33,15 @@ from typing import Final
 
 import can
 
+from hil.can.e2e_link import E2eLink
 from hil.can.receive import AliveCounter, timed_out
 from hil.io.actuators import ActuatorModel, Commands
-from hil.io.codec import Codec
+from hil.io.codec import Codec, RxFrame
 
 UNKNOWN: Final = "unknown"
 REASONS: Final = ("unknown_id", "bad_length", "stale_counter", "out_of_range")
+#: the rejection reason of a frame under E2E (only in the counters of such frames)
+E2E_REJECTED: Final = "e2e_rejected"
 NS_PER_S: Final = 1_000_000_000
 DEFAULT_TIMEOUT_PERIODS: Final = 3
 
@@ -47,10 +53,15 @@ class CommandReceiver:
     :param actuators: clamps each accepted command (and counts the clamped fields).
     :param timeout_s: silence after which :meth:`silent` is true; default three command periods
         from the DBC.
+    :param e2e: the HIL side's E2E link (:mod:`hil.can.e2e_link`): a command frame it checks is
+        accepted only when its E2E receiver accepts it (CRC, counter, state machine VALID)
+        instead of by the alive-counter rule, and :meth:`silent` is also true while its state
+        machine is not VALID. None: no E2E.
     """
 
     def __init__(
-        self, codec: Codec, actuators: ActuatorModel, timeout_s: float | None = None
+        self, codec: Codec, actuators: ActuatorModel, timeout_s: float | None = None,
+        e2e: E2eLink | None = None,
     ) -> None:
         self.codec = codec
         self.actuators = actuators
@@ -77,6 +88,15 @@ class CommandReceiver:
             name: {"received": 0, "accepted": 0, **dict.fromkeys(REASONS, 0)} for name in names
         }
         self.counters[UNKNOWN] = {"received": 0, "unknown_id": 0, "own_echo": 0}
+        self.e2e = e2e if e2e is not None and e2e.receivers else None
+        #: id -> the E2E-checked command frames (their counter is the E2E counter)
+        self._e2e_ids: frozenset[tuple[int, bool]] = frozenset()
+        if self.e2e is not None:
+            self._e2e_ids = frozenset(k for k in self.e2e.receivers
+                                      if k[0] in codec.command_frames)
+            for i, f in codec.command_frames.items():
+                if any(k[0] == i for k in self._e2e_ids):
+                    self.counters[f.name]["e2e_rejected"] = 0
         #: ids of the frames the HIL sends (echoes of them are not the ECU's)
         self._own_ids = frozenset(f.frame_id for f in codec.tx_frames)
         #: the alive-counter rule per command frame that has a counter
@@ -100,7 +120,14 @@ class CommandReceiver:
         return False
 
     def silent(self, now_ns: int) -> bool:
-        """True when no valid command arrived within the timeout (or none ever did)."""
+        """True when no valid command arrived within the timeout (or none ever did), or, with
+        E2E, while a command frame's state machine is not VALID."""
+        e2e = self.e2e
+        if e2e is not None:
+            e2e.poll(now_ns)
+            if not e2e.all_valid():
+                self._check_timeout(now_ns)
+                return True
         return self._check_timeout(now_ns)
 
     def drain(
@@ -168,6 +195,9 @@ class CommandReceiver:
             return
         c = self.counters[frame.name]
         c["received"] += 1
+        if self._e2e_ids and (frame.frame_id, msg.is_extended_id) in self._e2e_ids:
+            self._handle_e2e(msg, frame, c, now_ns)
+            return
         if msg.dlc != frame.length or len(msg.data) != frame.length:
             c["bad_length"] += 1
             return
@@ -181,6 +211,18 @@ class CommandReceiver:
             if not alive.check(counter):
                 c["stale_counter"] += 1
                 return
+        self._accept(cmd, c, now_ns)
+
+    def _handle_e2e(self, msg: can.Message, frame: RxFrame, c: dict[str, int], now_ns: int) -> None:
+        """A command frame under E2E: its receiver decides (a wrong length is ERROR there)."""
+        assert self.e2e is not None
+        if not self.e2e.check(frame.frame_id, msg.is_extended_id, msg.data, now_ns):
+            c["bad_length" if len(msg.data) != frame.length else "e2e_rejected"] += 1
+            return
+        cmd, _ = self.codec.decode_command_counter(msg)
+        self._accept(cmd, c, now_ns)
+
+    def _accept(self, cmd: Commands, c: dict[str, int], now_ns: int) -> None:
         cmd, n_clamped = self.actuators.limit(cmd)
         if n_clamped:
             c["out_of_range"] += 1

@@ -16,6 +16,7 @@ from typing import Final
 import can
 import numpy as np
 
+from hil.can.e2e_link import E2eLink
 from hil.io import sensor_kernel as sk
 from hil.io.codec import Codec
 from hil.io.faults import IoFaultInjector
@@ -83,6 +84,8 @@ class SensorOutput:
         #: the run's fault injector when it holds sensor faults: the ADC samples the faulted
         #: state it returns (None: the state itself, no cost)
         self.faults: IoFaultInjector | None = None
+        #: the HIL side's E2E link: protects each frame sent after the encode (None: no E2E)
+        self.e2e: E2eLink | None = None
 
     def reset(self) -> None:
         """A fresh schedule and counts (after a warm-up)."""
@@ -123,6 +126,9 @@ class SensorOutput:
             else:
                 fail_safe, stalled, rejected = self._status()
                 out.append(self.codec.encode_status(tick, overruns, fail_safe, stalled, rejected))
+        if self.e2e is not None:  # counter and CRC over the packed frame (AUTOSAR E2E)
+            for msg in out:
+                self.e2e.protect(msg.arbitration_id, msg.is_extended_id, msg.data)
         return out
 
     def send(self, bus: can.BusABC, msgs: list[can.Message]) -> int:

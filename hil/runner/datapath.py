@@ -18,6 +18,7 @@ from typing import Any
 import can
 import numpy as np
 
+from hil.can.e2e_link import E2eLink
 from hil.can.settings import load_can
 from hil.config import Config
 from hil.engine import layout as lay
@@ -127,6 +128,9 @@ class DataPath:
         self.faults: RunFaults | None = None
         self._fault_bus: Any = None
         self._build_faults()
+        #: the HIL side's AUTOSAR E2E (the signal map's ``frames.<name>.e2e``; None: none)
+        self.e2e: E2eLink | None = None
+        self._build_e2e()
         self.has_actuator_inputs = self.commands.has_actuator_inputs
         self.rec_every = max(1, round(record_period_s / self.dt_s))
         self.record_period_s = self.rec_every * self.dt_s
@@ -156,7 +160,7 @@ class DataPath:
         """True when this run needs the Python data path of this module at every I/O event
         (faults or E2E configured); False: nothing but the fault-free path runs, and a faster
         fused lockstep path may take the run over."""
-        return self.faults is not None
+        return self.faults is not None or self.e2e is not None
 
     def wrap_bus(self, bus: can.BusABC) -> can.BusABC:
         """The bus the data path should send on and read from: ``bus`` behind the bus-fault
@@ -187,6 +191,18 @@ class DataPath:
             self.commands.compose_snapshot()
         self.output.faults = faults.io if faults.has_sensor_faults else None
         self._fault_bus = None
+
+    def _build_e2e(self) -> None:
+        """(Re)build the E2E link (fresh counters and state machines) and hand it to the sensor
+        output (protect) and the command input (check)."""
+        link = E2eLink(self.codec.map, "hil")
+        if not link.active:
+            return
+        self.e2e = link
+        self.output.e2e = link
+        self.commands.e2e = link
+        self.commands.receiver = CommandReceiver(self.codec, self.actuators,
+                                                 self.io.command_timeout_s, e2e=link)
 
     def _fault_step(self, t_s: float) -> None:
         """Bus faults' clock, delayed frames due, fault events: at every I/O event with faults."""
@@ -259,6 +275,7 @@ class DataPath:
         self.output.reset()
         self.engine.clear_stall()
         self._build_faults()
+        self._build_e2e()
 
     # ---- one tick -------------------------------------------------------------------------------
     def service_commands(
