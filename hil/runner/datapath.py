@@ -171,8 +171,11 @@ class DataPath:
         if self.faults is None or not self.faults.can_faults:
             return bus
         codec = self.codec
-        tx = [(f.dbc, f.counter, None) for f in codec.tx_frames]
-        rx = [(f.dbc, f.counter, None) for f in codec.command_frames.values()]
+        e2e = self.e2e.configs if self.e2e is not None else {}
+        # an E2E frame's counter and CRC positions (and its re-protection) come from its
+        # E2E configuration, any other frame's counter from the DBC
+        tx = [(f.dbc, f.counter, e2e.get(f.name)) for f in codec.tx_frames]
+        rx = [(f.dbc, f.counter, e2e.get(f.name)) for f in codec.command_frames.values()]
         self._fault_bus = self.faults.wrap_bus(bus, tx, rx)
         return self._fault_bus
 

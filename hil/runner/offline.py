@@ -99,6 +99,10 @@ def simulate(
         "open_loop_commands": list(dp.codec.open_loop_commands),
         "unsent_sensors": list(dp.codec.map.unsent_sensors),
     }
+    if lockstep is not None and lockstep.node.e2e is not None:
+        # what the reference ECU's E2E checks made of the HIL's frames (the target's own are
+        # in can.e2e)
+        info["ecu_e2e"] = lockstep.node.e2e.summary()
     return dp.result(info)
 
 

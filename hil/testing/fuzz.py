@@ -55,6 +55,8 @@ class FuzzResult:
     fail_safe_entries: int
     #: the target's receive counters and E2E summary (the report's ``can`` section)
     can: dict[str, Any] = field(default_factory=dict)
+    #: the reference ECU's frame counts and its E2E summary of the HIL's frames
+    ecu: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ecu_accepted_pct(self) -> float:
@@ -182,4 +184,6 @@ def run_fuzz(
         random_applied=hil_bus.random_applied,
         clamped_commands=sum(counters["clamped_commands"].values()),
         fail_safe_entries=int(counters["fail_safe_entries"]), can=counters,
+        ecu={"counts": dict(node.counts),
+             **({"e2e": node.e2e.summary()} if node.e2e is not None else {})},
     )
