@@ -99,7 +99,8 @@ def test_same_seed_same_verdicts_in_parallel_and_serial(case_file: Path, tmp_pat
         (tmp_path / "b" / "steady" / "log.csv").read_bytes()
 
 
-def test_faults_are_an_error_until_supported(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_bad_fault_entry_is_an_error_naming_it(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "f.yaml"
     path.write_text("hil_test: 1\ncases:\n  - name: f\n    scenario: idle\n    duration_s: 0.2\n"
                     "    faults: [{sensor: map, mode: open_circuit, at_s: 0.1}]\n"
@@ -108,7 +109,8 @@ def test_faults_are_an_error_until_supported(tmp_path: Path, capsys: pytest.Capt
                  "--junit", str(tmp_path / "j.xml")])
     assert code == 1
     error = junit_cases(tmp_path / "j.xml")["f"].find("error")
-    assert error is not None and error.get("message") == "faults are not supported yet by this hil version"
+    assert error is not None and error.get("message") == (
+        "the run stopped: ConfigError: faults[0]: missing key 'target'")
     assert "ERROR   f" in capsys.readouterr().out
 
 
