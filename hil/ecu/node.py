@@ -27,13 +27,14 @@ import numpy as np
 
 from hil.can.dbc import Dbc
 from hil.can.dtc import DIAGNOSIS, DTC_SLOTS
+from hil.can.e2e_link import E2eLink
 from hil.can.layout import FrameLayout
 from hil.can.scaled import base_payload
 from hil.can.signal_map import COMMANDS, EGO_QUANTITIES, CanMap, MappedFrame, resolve
 from hil.ecu import layout as lay
 from hil.ecu.calibration import EcuCalibration
 from hil.ecu.controller import ReferenceEcu, outputs_from_array
-from hil.ecu.diagnosis import Diagnosis
+from hil.ecu.diagnosis import INVALID_ENGINE1, INVALID_ENGINE2, Diagnosis
 from hil.ecu.signals import EcuInputs, EcuOutputs
 from hil.ecu.triggers import RealtimeStats, run_node
 from hil.errors import DbcError
@@ -151,6 +152,13 @@ class EcuNode:
                                        "diag_sent": 0}
         self._diag = _DiagSender(cmap.diag_frame) if (
             cmap.diag_frame is not None and self.ecu.diagnosis is not None) else None
+        # AUTOSAR E2E from the map (frames.<name>.e2e): protect the command, check the HIL's
+        # frames; a frame it rejects is not decoded (its age grows: the stale handling applies)
+        link = E2eLink(cmap, "ecu")
+        #: the E2E link (None: no frame protected); ``e2e.valid(frame_id)`` per checked frame
+        self.e2e: E2eLink | None = link if link.active else None
+        if self.e2e is not None:
+            self.counts["e2e_rejected"] = 0
 
     def _ages(self, t_s: float) -> tuple[float, float]:
         """``(engine1_age_s, engine2_age_s)``: the age of the oldest frame of each group (0 for a
@@ -172,6 +180,10 @@ class EcuNode:
             return
         arrival_s = self._now_s if t_s is None else t_s
         ident = msg.arbitration_id
+        if self.e2e is not None and not self.e2e.check(ident, msg.is_extended_id, msg.data,
+                                                       round(arrival_s * 1e9)):
+            self.counts["e2e_rejected"] += 1
+            return
         entry = self._rx.get(ident)
         if entry is not None and entry[0] == msg.is_extended_id:
             if entry[1].decode_into(msg.data, self._latest):
@@ -218,6 +230,8 @@ class EcuNode:
             latest[lay.I_ENGINE2_AGE_S] = t_s - arrival[self._slow1]
         else:
             latest[lay.I_ENGINE1_AGE_S], latest[lay.I_ENGINE2_AGE_S] = self._ages(t_s)
+        if self.e2e is not None and self.ecu.diagnosis is not None:
+            self.ecu.invalid_frames = self._invalid_frames()  # U1400/U1401
         # one tolist() gives Python floats: cheaper than indexing the array five times, and the
         # encoder then sees exactly the values it saw before the controller became a kernel
         out = self.ecu.step_into(latest, t_s).tolist()
@@ -231,6 +245,9 @@ class EcuNode:
             self._alive = (self._alive + 1) % self._alive_modulus
         frame = self._frame
         frame.data = self._cmd_packer.encode(values, self._cmd_base)
+        if self.e2e is not None:  # E2E counter and CRC, then the timeouts of the checked frames
+            self.e2e.protect(frame.arbitration_id, frame.is_extended_id, frame.data)
+            self.e2e.poll(round(t_s * 1e9))
         frame.timestamp = t_s
         self.counts["sent"] += 1
         return frame
@@ -267,6 +284,19 @@ class EcuNode:
                 LOGGER.debug("diagnosis frame send failed: %s", err)
 
     # ---- diagnosis ------------------------------------------------------------------------------
+    def _invalid_frames(self) -> int:
+        """The diagnosis' INVALID_ENGINE1|2 bits: a received sensor frame of that age group whose
+        E2E state machine is not VALID (frames never received are the U110x codes' business)."""
+        e2e = self.e2e
+        bits = 0
+        for group, bit in ((self._fast, INVALID_ENGINE1), (self._slow, INVALID_ENGINE2)):
+            for i in group:
+                layout = self._sensor_frames[i][0]
+                if (self._arrival[i] > -math.inf and e2e is not None
+                        and not e2e.valid(layout.frame_id, layout.is_extended)):
+                    bits |= bit
+        return bits
+
     def diag_message(self, t_s: float) -> can.Message | None:
         """The ``ECU_Diag`` frame when it is due at ``t_s`` (its period since the last one, or the
         set of active codes changed), else None; call it after :meth:`step`. None without a
