@@ -44,6 +44,9 @@ def _reference(seed: int) -> tuple[np.ndarray, list[tuple[float, int, bytes]]]:
                 cmd = ls.node.step(t_s)
                 frames.append((t_s, cmd.arbitration_id, bytes(cmd.data)))
                 ls.ecu_bus.send(cmd)
+                if (diag := ls.node.diag_message(t_s)) is not None:  # ECU_Diag, as the runner
+                    frames.append((t_s, diag.arbitration_id, bytes(diag.data)))
+                    ls.ecu_bus.send(diag)
                 dp.service_commands(ls.hil_bus, k * dp.dt_ns)
             dp.advance(1)
     finally:
