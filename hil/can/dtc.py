@@ -7,7 +7,8 @@ first ones on ``ECU_Diag``; the HIL decodes that frame into one ``dtc_<code>`` l
 
 from __future__ import annotations
 
-from typing import Final
+from collections.abc import Container, Mapping
+from typing import Any, Final
 
 #: the ``diagnosis`` quantities of the signal map (raw values, no unit): what ``ECU_Diag`` carries
 DIAGNOSIS: Final[dict[str, str]] = {
@@ -20,6 +21,29 @@ DIAGNOSIS: Final[dict[str, str]] = {
 }
 #: the map's slots for codes, in order
 DTC_SLOTS: Final = ("dtc_1", "dtc_2", "dtc_3")
+#: the signal-map sections of the shipped ``ECU_Diag`` frame (``dbc/hil_engine.dbc``)
+DEFAULT_DIAGNOSIS_MAP: Final[dict[str, Any]] = {
+    "diagnosis": {"dtc_count": "ECU_Diag.DtcCount", "mil": "ECU_Diag.Mil",
+                  "limp_home": "ECU_Diag.LimpHome", "dtc_1": "ECU_Diag.Dtc1",
+                  "dtc_2": "ECU_Diag.Dtc2", "dtc_3": "ECU_Diag.Dtc3"},
+    "frames": {"ECU_Diag": {"alive_counter": "DiagCounter"}},
+}
+
+
+def with_default_diagnosis(signal_map: Mapping[str, Any], frames: Container[str]
+                           ) -> dict[str, Any]:
+    """``signal_map`` plus :data:`DEFAULT_DIAGNOSIS_MAP` when ``frames`` (the DBC's frame names)
+    has ``ECU_Diag`` and the map no ``diagnosis`` section; else a plain copy. So the shipped map
+    fits the shipped DBC and every copy of it without the frame (an E2E variant, a user's DBC).
+
+    :param signal_map: a signal map (``hil.can.signal_map.DEFAULT_MAP``).
+    :param frames: the frame names of the DBC it will be resolved against.
+    """
+    out = dict(signal_map)
+    if "ECU_Diag" in frames and not out.get("diagnosis"):
+        out["diagnosis"] = DEFAULT_DIAGNOSIS_MAP["diagnosis"]
+        out["frames"] = {**(out.get("frames") or {}), **DEFAULT_DIAGNOSIS_MAP["frames"]}
+    return out
 
 #: (code, meaning) in log-column order; the log carries ``dtc_<code>`` per entry
 DTCS: Final = (

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any, Final
 
 from hil.can.dbc import Dbc
-from hil.can.dtc import DIAGNOSIS
+from hil.can.dtc import DIAGNOSIS, with_default_diagnosis
 from hil.can.layout import NS_PER_MS, FrameLayout, SignalLayout
 from hil.can.units import canonical, conversion, dimension, units_of
 from hil.errors import DbcError, UnitError
@@ -74,7 +74,7 @@ COMMANDS: Final[dict[str, str]] = {
 SECTIONS: Final = {"sensors": SENSORS, "status": STATUS, "commands": COMMANDS, "diagnosis": DIAGNOSIS}
 FRAME_KEYS: Final = ("alive_counter", "period_ms", "e2e")
 
-#: the map of the shipped ``dbc/hil_engine.dbc``
+#: the map of the shipped ``dbc/hil_engine.dbc`` (its ``diagnosis`` section: hil.can.dtc)
 DEFAULT_MAP: Final[dict[str, Any]] = {
     "nodes": {"hil": "HIL", "ecu": "ECU"},
     "sensors": {
@@ -103,15 +103,11 @@ DEFAULT_MAP: Final[dict[str, Any]] = {
         "egr_pct": "ECU_Command.EgrValveCmd",
         "iac_pct": "ECU_Command.IacValveCmd",
     },
-    "diagnosis": {"dtc_count": "ECU_Diag.DtcCount", "mil": "ECU_Diag.Mil",
-                  "limp_home": "ECU_Diag.LimpHome", "dtc_1": "ECU_Diag.Dtc1",
-                  "dtc_2": "ECU_Diag.Dtc2", "dtc_3": "ECU_Diag.Dtc3"},
     "frames": {
         "HIL_Engine1": {"alive_counter": "Engine1Counter"},
         "HIL_Engine2": {"alive_counter": "Engine2Counter"},
         "HIL_Status": {"alive_counter": "StatusCounter"},
         "ECU_Command": {"alive_counter": "AliveCounter"},
-        "ECU_Diag": {"alive_counter": "DiagCounter"},
     },
 }
 
@@ -292,7 +288,8 @@ def resolve(
         signal, a wrong unit (:class:`~hil.errors.UnitError`), a missing period, a frame sent by
         both HIL and ECU, a signal used twice, commands (or diagnosis) spread over frames.
     """
-    smap = DEFAULT_MAP if signal_map is None else signal_map
+    # no map: the shipped one, with the ECU_Diag frame when the DBC has it (hil.can.dtc)
+    smap = signal_map if signal_map is not None else with_default_diagnosis(DEFAULT_MAP, dbc.by_name)
     check_map_structure(smap, where)
     mapped: dict[str, dict[str, MappedSignal]] = {}
     used: dict[tuple[str, str], str] = {}

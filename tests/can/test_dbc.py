@@ -23,7 +23,7 @@ def broken_dbc(tmp_path: Path, old: str, new: str) -> Path:
 def test_the_shipped_dbcs_load() -> None:
     dbc = load_dbc()
     assert [f.name for f in dbc.frames] == ["HIL_Engine1", "HIL_Engine2", "HIL_Status",
-                                            "ECU_Command"]
+                                            "ECU_Command", "ECU_Diag"]
     assert dbc.nodes == ("HIL", "ECU")
     ems = load_dbc(resource_path("dbc/examples/generic_ems.dbc"))
     assert ems.frame("EngSensors1").is_extended
@@ -67,7 +67,8 @@ def test_frame_and_signal_lookup_errors() -> None:
     with pytest.raises(DbcError) as err:
         dbc.frame("EMS_1", "sensors.speed_rpm")
     assert str(err.value) == (f'{dbc.path}: no message "EMS_1" (signal map key sensors.speed_rpm);'
-                              " the DBC has HIL_Engine1, HIL_Engine2, HIL_Status, ECU_Command")
+                              " the DBC has HIL_Engine1, HIL_Engine2, HIL_Status, ECU_Command,"
+                              " ECU_Diag")
     with pytest.raises(DbcError) as err:
         dbc.signal("HIL_Engine2", "Lambda", "sensors.ego_lambda")
     assert str(err.value) == (

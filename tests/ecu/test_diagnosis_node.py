@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hil.can.dbc import load_dbc
-from hil.can.dtc import DTC_CODES
+from hil.can.dtc import DTC_CODES, with_default_diagnosis
 from hil.can.signal_map import DEFAULT_MAP, resolve
 from hil.ecu import EcuCalibration, EcuNode
 from hil.ecu import layout as lay
@@ -132,9 +132,7 @@ def test_the_hil_decodes_the_frame_into_dtc_columns(db: Any, cal: EcuCalibration
 
 
 def test_a_map_without_diagnosis_works(db: Any, cal: EcuCalibration) -> None:
-    smap = copy.deepcopy(DEFAULT_MAP)
-    del smap["diagnosis"]
-    cmap = resolve(load_dbc(), smap)
+    cmap = resolve(load_dbc(), DEFAULT_MAP)  # the shipped map as given: no diagnosis section
     assert cmap.diag_frame is None and cmap.diagnosis == {}
     node = EcuNode(cmap, cal)
     node.step(0.0)
@@ -145,7 +143,7 @@ def test_a_map_without_diagnosis_works(db: Any, cal: EcuCalibration) -> None:
 
 
 def test_diagnosis_must_have_a_frame_of_its_own() -> None:
-    smap = copy.deepcopy(DEFAULT_MAP)
+    smap = copy.deepcopy(with_default_diagnosis(DEFAULT_MAP, ("ECU_Diag",)))
     smap["diagnosis"]["dtc_1"] = "ECU_Command.AliveCounter"
     del smap["frames"]["ECU_Command"]
     with pytest.raises(DbcError, match="the diagnosis signals must travel in one ECU frame of "
