@@ -199,8 +199,9 @@ def test_bus_load_below_40_percent(db: Any) -> None:
     assert frame_bits(8) == 135  # 44 + 64 + 24 stuff bits + 3 interframe
     load = bus_load(db.db, 500_000)
     assert load["HIL_Engine1"] == pytest.approx(135 * 200 / 500_000, rel=1e-12)
-    assert load["total"] == pytest.approx(135 * (200 + 100 + 10 + 200) / 500_000, rel=1e-12)
-    assert load["total"] < 0.40  # 13.8 %
+    # HIL_Engine1, HIL_Engine2, HIL_Status, ECU_Command, ECU_Diag (100 ms)
+    assert load["total"] == pytest.approx(135 * (200 + 100 + 10 + 200 + 10) / 500_000, rel=1e-12)
+    assert load["total"] < 0.40  # 14.0 %
 
 
 def test_random_raw_values_pack_as_cantools_does(db: Any, tree: dict[str, Any]) -> None:

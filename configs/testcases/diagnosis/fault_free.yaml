@@ -4,6 +4,7 @@
 hil_test: 1
 cases:
   - name: no_dtc_fault_free_drive
+    clock: lockstep   # 30 s of drive: offline only (and its scenario reads a CSV)
     scenario: drive_trace
     expect:
       - {dtc: P0102, absent: true}
