@@ -87,6 +87,40 @@ def test_sensor_offset_gain_and_stuck(cfg: Config) -> None:
     assert np.std(np.diff(speed)) > 300.0  # jumps of ~800 rpm, every sample
 
 
+def test_sensor_dynamic_kinds(cfg: Config) -> None:
+    """stuck, gain, drift, noise, slow and intermittent on the MAF voltage, one window each."""
+    windows = [(0.02, 0.04, "stuck", {}), (0.04, 0.06, "gain", {"gain": 0.5}),
+               (0.06, 0.08, "drift", {"rate_v_per_s": 20.0}),
+               (0.08, 0.13, "noise", {"sigma_v": 0.5}),
+               (0.13, 0.15, "intermittent", {"inner": "short_to_ground", "duty": 0.5,
+                                             "period_s": 0.01})]
+    dp = _datapath(cfg, [{"at_s": a, "until_s": b, "target": "sensors.maf", "kind": k, **p}
+                         for a, b, k, p in windows])
+    frames = _frames(dp, 0.16)
+    v = {k: _signal(frames, "MafSensorVoltage", a, b) for a, b, k, _ in windows}
+    healthy = _signal(frames, "MafSensorVoltage", 0.0, 0.02).mean()
+    assert np.ptp(v["stuck"]) == 0.0
+    assert v["gain"].mean() == pytest.approx(0.5 * healthy, abs=0.03)
+    assert v["drift"][-1] - v["drift"][0] == pytest.approx(20.0 * 0.015, abs=0.05)
+    assert np.std(v["noise"]) > 0.25  # sigma 0.5 V on 10 samples
+    assert (v["intermittent"] == 0.0).sum() == pytest.approx(v["intermittent"].size / 2, abs=1)
+    assert _signal(frames, "MafSensorVoltage", 0.15, 0.16).mean() == pytest.approx(healthy, abs=0.05)
+
+
+def test_slow_lags_the_voltage(cfg: Config) -> None:
+    """slow (extra lag) on TPS during a throttle step: the faulted reading trails the healthy one."""
+    scen = parse_scenario({"duration_s": 1.0, "inputs": {"throttle_deg": [[0, 5], [0.05, 5],
+                                                                           [0.051, 30], [1, 30]]}})
+    readings = []
+    for faults in ([], [{"at_s": 0.0, "target": "sensors.tps", "kind": "slow", "tau_s": 0.05}]):
+        dp = DataPath(cfg, scen, dt_s=5e-4, record_period_s=1e-3, seed=0, with_ecu=False,
+                      faults=faults)
+        dp.initialise()
+        readings.append(_signal(_frames(dp, 0.12), "ThrottlePosition", 0.06, 0.07))
+    healthy, slow = readings
+    assert healthy.mean() > 29.0 and slow.mean() < healthy.mean() - 5.0
+
+
 def _u_after_services(dp: DataPath, times_s: list[float]) -> list[np.ndarray]:
     out = []
     for t in times_s:
@@ -106,6 +140,7 @@ def test_actuator_kinds_reach_u_without_compounding(cfg: Config) -> None:
          "area_m2": 2e-5},
         {"at_s": 0.3, "until_s": 0.4, "target": "actuators.spark", "kind": "cut"},
         {"at_s": 0.4, "until_s": 0.5, "target": "actuators.egr", "kind": "stuck", "value_pct": 40},
+        {"at_s": 0.4, "until_s": 0.5, "target": "actuators.iac", "kind": "stuck"},
     ])
     times = [0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5]
     u = _u_after_services(dp, times)
@@ -117,6 +152,7 @@ def test_actuator_kinds_reach_u_without_compounding(cfg: Config) -> None:
     assert u[4][lay.U_LEAK_AREA_M2] == pytest.approx(base_leak + 2e-5)
     assert u[5][fuel] == 0.0 and u[5][lay.U_PW_S] == 0.0 and u[6][lay.U_IDEAL_AF] == 0.0
     assert u[7][lay.U_EGR_CDA_M2] == pytest.approx(dp.actuators.egr_cda_m2(40.0))
+    assert u[8][lay.U_IAC_FLOW_STD_KG_S] == u[7][lay.U_IAC_FLOW_STD_KG_S] == u[6][lay.U_IAC_FLOW_STD_KG_S]
     # the healthy values come back at the service after each window
     assert u[9][fuel] == pytest.approx(base_fuel)
     assert u[9][lay.U_LEAK_AREA_M2] == pytest.approx(base_leak)
