@@ -159,7 +159,9 @@ class DataPath:
     def needs_python_path(self) -> bool:
         """True when this run needs the Python data path of this module at every I/O event
         (faults or E2E configured); False: nothing but the fault-free path runs, and a faster
-        fused lockstep path may take the run over."""
+        fused lockstep path may take the run over. Before a data path exists:
+        :func:`hil.runner.faults.needs_python_path` (the same answer from the configuration
+        and the scenario)."""
         return self.faults is not None or self.e2e is not None
 
     def wrap_bus(self, bus: can.BusABC) -> can.BusABC:

@@ -24,7 +24,7 @@ configured.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Final
 
 import can
@@ -42,15 +42,37 @@ from hil.can.bus_faults_schedule import (
 from hil.can.e2e_config import E2eConfig
 from hil.can.e2e_signal import SignalPosition
 from hil.can.layout import FrameLayout
+from hil.config import Config
 from hil.io.actuators import ActuatorModel
 from hil.io.faults import LOG_COLUMNS as IO_COLUMNS
 from hil.io.faults import IoFaultInjector, log_column
 from hil.io.faults_spec import KIND_CODES, parse_io_faults
+from hil.scenario import Scenario
 
-__all__ = ["BUS_KIND_CODES", "RunFaults", "counter_position"]
+__all__ = ["BUS_KIND_CODES", "RunFaults", "counter_position", "needs_python_path"]
 
 #: the code of each bus-fault kind in its ``fault_can_<Frame>`` log column (0 = none)
 BUS_KIND_CODES: Final = {k.value: i for i, k in enumerate(FaultKind, start=1)}
+
+
+def needs_python_path(cfg: Config, scenario: Scenario, faults: Sequence[Any] = ()) -> bool:
+    """True when a run of ``scenario`` under ``cfg`` (plus the caller's ``faults`` entries)
+    needs the Python data path of :class:`~hil.runner.datapath.DataPath` at its I/O events:
+    it has faults, or the signal map gives some frame AUTOSAR E2E (``frames.<name>.e2e``).
+    False: nothing of either is configured, and a faster path that leaves them out (a fused
+    lockstep loop) may take the run. :attr:`DataPath.needs_python_path` is the same answer for
+    a built data path.
+
+    :param cfg: the validated configuration.
+    :param scenario: the scenario (its ``faults`` list).
+    :param faults: entries the caller adds (``simulate(..., faults=...)``).
+    """
+    if scenario.faults or faults:
+        return True
+    smap = cfg.tree.get("can", {}).get("signal_map") or {}
+    frames = smap.get("frames") or {}
+    return any(isinstance(conf, Mapping) and conf.get("e2e") is not None
+               for conf in frames.values())
 
 
 def counter_position(layout: FrameLayout, name: str | None) -> SignalPosition | None:

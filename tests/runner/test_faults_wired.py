@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hil.config import Config
+from hil.config import Config, load_config
 from hil.engine import layout as lay
 from hil.errors import ConfigError
 from hil.runner.datapath import DataPath
@@ -210,3 +210,15 @@ def test_lockstep_log_events_and_replay(faulted: Any) -> None:
     acted = a.info["faults"]["bus"]["acted"]
     assert acted["can.ECU_Command stop"] == 20  # 100 ms of a 5 ms frame
     assert 10 < acted["can.HIL_Engine1 drop"] < 30  # half of 40 frames
+
+
+def test_needs_python_path_predicate(cfg: Config) -> None:
+    """One answer before and after the data path is built: faults or E2E need the Python path."""
+    from hil.resources import resource_path
+    from hil.runner.faults import needs_python_path
+
+    fault = [{"at_s": 0.1, "target": "sensors.map", "kind": "stuck"}]
+    assert not needs_python_path(cfg, SCEN) and not _datapath(cfg, []).needs_python_path
+    assert needs_python_path(cfg, SCEN, fault) and _datapath(cfg, fault).needs_python_path
+    e2e = load_config([resource_path("configs/examples/e2e.yaml")])
+    assert needs_python_path(e2e, SCEN) and _datapath(e2e, []).needs_python_path
