@@ -149,3 +149,18 @@ def test_diagnosis_must_have_a_frame_of_its_own() -> None:
     with pytest.raises(DbcError, match="the diagnosis signals must travel in one ECU frame of "
                                        "their own, found them in ECU_Command, ECU_Diag"):
         resolve(load_dbc(), smap)
+
+
+def test_ecu_diagnosis_config_section() -> None:
+    from hil.config import load_config
+    from hil.ecu import calibration_from_config
+    from hil.errors import ConfigError
+
+    cfg = load_config(overrides=["ecu.diagnosis.enabled=false", "ecu.diagnosis.debounce_s=0.2"])
+    diag = calibration_from_config(cfg.tree).diagnosis
+    assert (diag.enabled, diag.debounce_s, diag.heal_s) == (False, 0.2, 1.0)
+    with pytest.raises(ConfigError, match=r"ecu\.diagnosis\.nope: unknown key"):
+        load_config(overrides=["ecu.diagnosis.nope=1"])
+    with pytest.raises(ConfigError, match=r"ecu\.diagnosis\.debounce_s = -1(\.0)?: expected a "
+                                          r"number >= 0"):
+        load_config(overrides=["ecu.diagnosis.debounce_s=-1"])
