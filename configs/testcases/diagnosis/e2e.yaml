@@ -5,7 +5,7 @@
 hil_test: 1
 cases:
   - name: e2e_single_bad_counters_dropped
-    clock: lockstep   # in real time dtc_map_low and e2e_burst_enters_fail_safe stand for these
+    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     # one repeated alive counter in each 0.1 s from 1.0 s to 2.0 s (counter_repeat: the window's
@@ -26,6 +26,7 @@ cases:
       - {counter: can.rx.ECU_Command.stale_counter, min: 10, max: 22}
       - {event: fail_safe_entered, absent: true}   # a bad frame now and then never starves the target
   - name: e2e_burst_enters_fail_safe
+    clock: lockstep   # E2E in real time: tests/rt_integration/test_rt_faults.py
     scenario: part_load
     duration_s: 3.0
     # 30 ms of frames with a wrong length: 6 command periods, twice the command timeout
