@@ -9,6 +9,7 @@
 # A user configuration is an overlay: it states only the keys it changes. `--set key.path=value`
 # overrides any value from the command line.
 
+# --- ambient, engine, disturbances: owned by hil/engine (schema in hil/engine/schema.py) ---
 ambient:
   pressure_kpa: 101.325            # standard day
   temperature_k: 298.0
@@ -153,7 +154,11 @@ engine:
         - [890, 905, 920, 935, 950, 980, 1010, 1040, 1070, 1100, 1130, 1160, 1175]   # 6000 rpm
         - [920, 935, 950, 965, 980, 1010, 1040, 1070, 1100, 1130, 1160, 1190, 1205]   # 6500 rpm
         - [950, 965, 980, 995, 1010, 1040, 1070, 1100, 1130, 1160, 1190, 1220, 1235]   # 7000 rpm
+  # Euler step of offline and lockstep runs (hil sim, hil test, sweeps; hil sim --dt overrides it).
+  # A real-time run steps once per tick instead, realtime.period_s (1 + missed steps catching up).
+  step_s: 0.0005
 
+# --- actuators: owned by hil/io (schema in hil/io/actuator_schema.py) ---
 actuators:
   injector:
     fuel_per_pulse:                # fuel mass per injection vs pulse width; 1 ms dead time, ballistic to 2 ms (b10)
@@ -234,7 +239,7 @@ sensors:                           # docs/model.md F (the paper's sensspec.m); r
     lsb_k: 1.0
     offset_degc: -40.0
 
-# --- ecu: owned by hil/ecu (schema in hil/config/schema_ecu.py) ---
+# --- ecu: owned by hil/ecu (schema in hil/ecu/schema.py) ---
 # The reference ECU's OWN calibration: its beliefs about the engine are copies of the plant's values
 # (docs/model.md), kept separate so an ECU can be mis-calibrated against the engine on purpose.
 # Defaults reproduce the paper's baseline controller (docs/model.md G): AMS fuelling, spark at MBT, EGR

@@ -209,3 +209,40 @@ def test_no_file_over_400_lines() -> None:
     long = {str(p.relative_to(ROOT)): n for p in PACKAGE.rglob("*.py")
             if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
     assert not long, f"files over {MAX_LINES} lines (split them): {long}"
+
+
+#: the modules that hold a configuration section's schema beside the record it builds; each needs
+#: only the generic field types (and its own package), so hil.config.schema can gather them all
+#: without a cycle while every package may import hil.config
+SCHEMA_MODULES = ("hil.engine.schema", "hil.io.actuator_schema", "hil.io.schema", "hil.io.policy",
+                  "hil.ecu.schema", "hil.rt.schema", "hil.can.settings")
+
+
+def test_schema_modules_need_only_the_field_types() -> None:
+    bad = []
+    for name in SCHEMA_MODULES:
+        own = ".".join(name.split(".")[:2])
+        for line, target in _imports(name, MODULES[name]):
+            if target not in ("hil.config.fields", "hil.errors", "hil.resources") and \
+                    not _within(target, own):
+                bad.append(f"{MODULES[name].relative_to(ROOT)}:{line}: imports {target}")
+    assert not bad, "a schema module may import only hil.config.fields, hil.errors, " \
+        "hil.resources and its own package:\n" + "\n".join(bad)
+
+
+def test_config_machinery_imports_no_layer_when_loaded() -> None:
+    # hil.config.schema gathers every section; the loader reaches it only when called
+    bad = []
+    for name in ("hil.config", "hil.config.fields", "hil.config.loader"):
+        for line, target in _imports(name, MODULES[name], top_level_only=True):
+            if not (_within(target, "hil.config") and target != "hil.config.schema") and \
+                    target not in ("hil.errors", "hil.resources"):
+                bad.append(f"{MODULES[name].relative_to(ROOT)}:{line}: imports {target}")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_plant_reads_the_config_only_through_its_schema_module() -> None:
+    # the plant's records are built from a plain mapping; only its schema needs the field types
+    users = sorted({name for name in MODULES if _within(name, "hil.engine")
+                    for _, target in _imports(name, MODULES[name]) if _within(target, "hil.config")})
+    assert users == ["hil.engine.schema"]

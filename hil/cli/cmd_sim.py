@@ -20,7 +20,7 @@ def register(sub: Any) -> None:
                    "such as paper_tipin)")
     add_config_arguments(p)
     p.add_argument("--dt", type=float, default=None, metavar="S",
-                   help="model step in seconds (default: realtime.period_s of the config, 0.0005)")
+                   help="model step in seconds (default: engine.step_s of the config, 0.0005)")
     p.add_argument("--record-period", type=float, default=1e-3, metavar="S",
                    help="signal-log sample period in seconds (default 0.001)")
     p.add_argument("--ecu", choices=("none", "ams", "speed-density"), default="none",

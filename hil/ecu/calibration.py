@@ -1,6 +1,6 @@
 """The reference ECU's calibration: a frozen record built once from the validated ``ecu`` section.
 
-The config schema (:mod:`hil.config.schema_ecu`) already checks types, bounds and table shapes of
+The config schema (:mod:`hil.ecu.schema`) already checks types, bounds and table shapes of
 files loaded through :func:`hil.config.load_config`. :func:`calibration_from_config` checks the
 table shapes again (a tree may be built by hand, e.g. in a test or a study script) and adds the
 cross-checks a schema cannot express: the table axes must cover the ranges the inputs are allowed

@@ -51,7 +51,8 @@ def simulate(
 ) -> SimResult:
     """Run ``scenario`` offline and return the signal log.
 
-    :param dt_s: model step (default ``realtime.period_s``, 0.5 ms).
+    :param dt_s: model step (default ``engine.step_s``, 0.5 ms; an offline run reads no
+        ``realtime`` key).
     :param record_period_s: log sample period.
     :param ecu: ``None`` for the plant alone with ideal feed-forward fuel and MBT spark (the
         open-loop actuator values of the config and scenario); ``"ams"`` or ``"speed-density"``
@@ -63,7 +64,7 @@ def simulate(
     :raises ConfigError, ScenarioError, DbcError, CalibrationError: for bad input.
     :raises ModelError: when the plant state becomes non-finite or leaves its pressure range.
     """
-    step_s = float(dt_s if dt_s is not None else cfg.get("realtime.period_s"))
+    step_s = float(dt_s if dt_s is not None else cfg.get("engine.step_s"))
     length_s = float(duration_s if duration_s is not None else scenario.duration_s)
     dp = DataPath(
         cfg, scenario, dt_s=step_s, record_period_s=record_period_s, seed=seed,

@@ -1,23 +1,27 @@
-"""Schema of the plant-side sections: ``ambient``, ``engine``, ``actuators``, ``disturbances``."""
+"""Schema of the plant's sections: ``ambient``, ``engine`` and ``disturbances`` (owned by ``hil/engine``).
+
+They build the plant's parameter record :class:`hil.engine.params.EngineParams`
+(:func:`~hil.engine.params.params_from_config`, which also reads ``actuators.injector``) and its
+open-loop inputs (:func:`hil.engine.model.default_inputs`). ``engine.step_s`` is the Euler step
+of offline and lockstep runs (:func:`hil.runner.offline.simulate`); a real-time run steps once
+per tick, ``realtime.period_s``. Two of the three ``disturbances`` are read by ``hil/io`` (the
+injector flow and the MAF gain errors), but they are errors of the plant the ECU does not know
+of, so they sit with it. The actuators' schema is :mod:`hil.io.actuator_schema`.
+
+This module needs only the generic field types of :mod:`hil.config.fields`; the whole schema
+is put together in :mod:`hil.config.schema`.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-from hil.config.fields import Custom, Int, Num, NumList, Table1D, Table2D, config_error
+from hil.config.fields import Int, Num, Table1D, Table2D
 
 POS = Num(0.0, None, lo_open=True)
 FRACTION = Num(0.0, 1.0)
 SPEED_AXIS = Num(0.0, 20000.0, unit="rpm")
 MAP_AXIS = Num(0.0, 400.0, unit="kPa", lo_open=True)
-
-
-def _spark_mode(value: Any, path: str, origin: str) -> float | str:
-    if value == "mbt":
-        return "mbt"
-    if isinstance(value, int | float) and not isinstance(value, bool) and -30 <= value <= 70:
-        return float(value)
-    raise config_error(origin, path, '"mbt" or a fixed advance in [-30, 70] deg BTDC', value)
 
 
 def _map2d(z: Num) -> Table2D:
@@ -30,6 +34,10 @@ AMBIENT: dict[str, Any] = {
     "std_pressure_kpa": Num(20.0, 120.0, unit="kPa"),
     "std_temperature_k": Num(220.0, 340.0, unit="K"),
 }
+
+#: the steps :class:`hil.engine.model.EngineModel` accepts (``DT_MIN_S``, ``DT_MAX_S``): below,
+#: the delay rings grow large; above, Euler loses the manifold
+STEP = Num(1e-6, 5e-3, unit="s")
 
 ENGINE: dict[str, Any] = {
     "displacement_m3": Num(1e-4, 2e-2, unit="m^3"),
@@ -74,34 +82,7 @@ ENGINE: dict[str, Any] = {
         "ego_transport_delay_s": Num(0.0, 1.0, unit="s"),
         "temperature": _map2d(Num(250.0, 1500.0, unit="K")),
     },
-}
-
-ACTUATORS: dict[str, Any] = {
-    "injector": {
-        "fuel_per_pulse": Table1D("pulse_width_ms", "fuel_mg", Num(0.0, 200.0), Num(0.0, 1000.0)),
-        "min_pulse_width_ms": Num(0.0, 200.0, unit="ms"),
-        "max_pulse_width_ms": Num(0.0, 200.0, unit="ms", lo_open=True),
-        "soi_to_ivc_min_deg": Num(0.0, 720.0, unit="deg"),
-        "soi_to_ivc_max_deg": Num(0.0, 720.0, unit="deg"),
-    },
-    "iac": {
-        "full_travel_counts": Int(1, 10000, unit="counts"),
-        "flow": Table1D("position_counts", "flow_g_s", Num(0.0, 10000.0), Num(0.0, 200.0)),
-    },
-    "egr": {
-        "orifice_cda_mm2": NumList(Num(0.0, 2000.0, unit="mm^2"), min_len=1),
-    },
-    "ignition": {
-        "min_advance_deg": Num(-60.0, 70.0, unit="deg"),
-        "max_advance_deg": Num(-60.0, 90.0, unit="deg"),
-    },
-    "open_loop": {
-        "iac_pct": Num(0.0, 100.0, unit="%"),
-        "egr_pct": Num(0.0, 100.0, unit="%"),
-        "soi_to_ivc_deg": Num(0.0, 720.0, unit="deg"),
-        "target_af": Num(5.0, 30.0),
-        "spark": Custom(_spark_mode),
-    },
+    "step_s": STEP,
 }
 
 DISTURBANCES: dict[str, Any] = {
@@ -110,4 +91,4 @@ DISTURBANCES: dict[str, Any] = {
     "vacuum_leak_area_m2": Num(0.0, 1e-3, unit="m^2"),
 }
 
-__all__ = ["ACTUATORS", "AMBIENT", "DISTURBANCES", "ENGINE"]
+__all__ = ["AMBIENT", "DISTURBANCES", "ENGINE", "STEP"]

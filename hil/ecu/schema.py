@@ -1,9 +1,12 @@
 """Schema of the ``ecu`` section: the reference ECU's own calibration (owned by ``hil/ecu``).
 
+It builds :class:`hil.ecu.calibration.EcuCalibration` (:func:`~hil.ecu.calibration_from_config`).
+
 The ECU has its own copies of everything it assumes about the engine (displacement, VE and MBT
 tables, injector slope and dead time, wall-film estimates), so it can be mis-calibrated against
 the plant on purpose. Cross-checks between keys (table axes covering the sensor ranges, dead
 time below the maximum pulse width, ...) are done by :func:`hil.ecu.calibration_from_config`.
+This module needs only the generic field types of :mod:`hil.config.fields`.
 """
 
 from __future__ import annotations
