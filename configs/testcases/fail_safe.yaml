@@ -1,7 +1,8 @@
 # Fail-safe on ECU silence and recovery. Real time only: a lockstep run has no way to silence the
 # reference ECU for a window (hil.runner.offline.simulate runs it at every step), so offline
 # this case is reported as skipped, not passed. In real time, `hil test --realtime
-# --with-reference-ecu` stops the ECU process (SIGSTOP) over ecu_silence and resumes it (SIGCONT).
+# --with-reference-ecu` stops the ECU process (SIGSTOP) over ecu_silence and resumes it (SIGCONT);
+# the window is in model time (the log's time_s), and the target itself sends both signals.
 hil_test: 1
 cases:
   - name: fail_safe_on_ecu_silence
@@ -27,11 +28,10 @@ cases:
       - {event: fail_safe_entered, within_s: 0.016, of_event: ecu_silent,
          realtime: {within_s: 0.25}}
       # the ECU's next command after SIGCONT is due within one period (5 ms); the target reads it
-      # within a tick; the ECU process must first be scheduled again on a loaded host
-      # (in real time ecu_resumed is stamped by the harness on its own clock, the target's events
-      # in model time, which lags after a real-time violation: up to 50 ms early is accepted)
-      - {event: fail_safe_left, within_s: 0.011, of_event: ecu_resumed,
-         realtime: {within_s: 0.5, early_s: 0.05}}
+      # within a tick; the ECU process must first be scheduled again on a loaded host (the
+      # target sends SIGSTOP/SIGCONT itself and stamps ecu_silent/ecu_resumed in its model time,
+      # the clock of its own events, so neither event can come before its cause)
+      - {event: fail_safe_left, within_s: 0.011, of_event: ecu_resumed, realtime: {within_s: 0.5}}
       # the target's fail_safe flag over the silence, once even a late entry (the real-time
       # limit above) has happened, until the ECU resumes
       - {signal: fail_safe, min: 1.0, during: [1.3, 1.45]}

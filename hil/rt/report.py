@@ -299,9 +299,15 @@ def plot_histogram(report: Mapping[str, Any], png_path: str | Path) -> Path:
     for ax, name in zip(axes, ("wakeup_latency", "TET"), strict=True):
         h = hists.get(name, {})
         bins = np.array(h.get("bins", []), dtype=np.int64).reshape(-1, 2)
-        if bins.size:
-            ax.bar(bins[:, 0], bins[:, 1], width=1.0, align="edge", color="tab:blue")
         ax.set_yscale("log")
+        if bins.size:
+            # one filled step artist over the dense 1 us bins: a bar per bin (hundreds of
+            # patches on a log axis) took seconds per figure
+            counts = np.zeros(int(bins[:, 0].max()) + 1)
+            counts[bins[:, 0]] = bins[:, 1]
+            ax.stairs(counts, np.arange(counts.size + 1), fill=True, baseline=0.5,
+                      color="tab:blue")
+            ax.set_ylim(bottom=0.5)
         ax.set_xlim(0, max(10, int(bins[:, 0].max()) + 2 if bins.size else 10))
         ax.set_xlabel(f"{name} (us, 1 us bins)")
         ax.set_ylabel("ticks")

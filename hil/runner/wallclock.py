@@ -19,9 +19,10 @@ import logging
 import math
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import can
 import numpy as np
@@ -44,6 +45,19 @@ LOGGER = logging.getLogger(__name__)
 MAX_LOG_S = 120.0
 
 
+class TimedAction(NamedTuple):
+    """Something a caller has the target do at a model time of the run (``hil test`` stopping
+    the ECU process). The target runs it at its first tick whose model time (the log's
+    ``time_s``) has reached ``at_s`` and logs the event ``kind`` at that model time, so the
+    action and the target's own events share one clock even after a real-time violation."""
+
+    at_s: float
+    kind: str
+    text: str
+    #: called in the tick, before the bus is read: it must be short and must not raise
+    run: Callable[[], None]
+
+
 @dataclass(frozen=True)
 class TargetOptions:
     """What one ``hil run`` does besides the configuration and the bus."""
@@ -63,6 +77,8 @@ class TargetOptions:
     verbose: bool = True
     #: seconds of the host-floor probe before the run (:func:`hil.rt.attribution.probe_host_floor`)
     host_floor_s: float | None = None
+    #: actions at model times of the run, each logged as an event (:class:`TimedAction`)
+    actions: tuple[TimedAction, ...] = ()
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> TargetOptions:
@@ -88,6 +104,7 @@ class TargetWork:
     :param bus: the CAN bus.
     :param writer: an optional python-can writer (``can.Logger``) for the bus log.
     :param settings: the ``realtime`` section (default: from ``dp.cfg``).
+    :param actions: actions at model times of the run (:class:`TimedAction`).
     """
 
     def __init__(
@@ -96,6 +113,7 @@ class TargetWork:
         bus: can.BusABC,
         writer: can.Listener | None = None,
         settings: RtSettings | None = None,
+        actions: Sequence[TimedAction] = (),
     ) -> None:
         self.dp = dp
         self.rt = settings if settings is not None else RtSettings.from_config(dp.cfg)
@@ -109,6 +127,25 @@ class TargetWork:
         self._rx_guard_ns = round(self.rt.rx_wait_guard_s * 1e9)
         self.sleep = time.sleep
         self._tap: _Tap | None = None
+        self._actions = sorted(actions, key=lambda a: a.at_s)
+        self._next_action_step = self._action_step()
+
+    def _action_step(self) -> int:
+        """The first model step at which the next action is due (never, when none is left)."""
+        if not self._actions:
+            return sys.maxsize
+        return max(0, math.ceil(self._actions[0].at_s / self.dp.dt_s - 1e-9))
+
+    def _run_actions(self) -> None:
+        """Run the actions due at this tick's model time and log each as an event at it."""
+        dp = self.dp
+        t_s = dp.step_index * dp.dt_s
+        while self._actions and self._action_step() <= dp.step_index:
+            action = self._actions.pop(0)
+            action.run()
+            dp.events.append({"t_s": t_s, "step": dp.step_index, "kind": action.kind,
+                              "text": f"{action.text} at t = {t_s:.4f} s"})
+        self._next_action_step = self._action_step()
 
     def _reading_bus(self) -> Any:
         """The bus to read from: itself, or (with a bus log) a tap that also logs what it reads,
@@ -149,6 +186,8 @@ class TargetWork:
         """
         dp, clock = self.dp, self.clock
         now = clock()
+        if dp.step_index >= self._next_action_step:
+            self._run_actions()
         bus = self._reading_bus() if dp.with_ecu else None
         # reading and sending are the costly phases on a socket bus: by default a tick that
         # sends does not read (realtime.rx_on_tx_ticks), so no tick pays for both
@@ -282,7 +321,7 @@ def run_target(
     if options.bus_log:
         Path(options.bus_log).parent.mkdir(parents=True, exist_ok=True)
         writer = can.Logger(options.bus_log)
-    work = TargetWork(dp, bus, writer, settings)
+    work = TargetWork(dp, bus, writer, settings, options.actions)
     loop = RealTimeLoop(settings, work, sleep=work.wait)
     if stop_flag is not None:
         loop.stop_flag = stop_flag
@@ -333,4 +372,4 @@ def run_target(
     return report
 
 
-__all__ = ["BusError", "TargetOptions", "TargetWork", "prepare", "run_target"]
+__all__ = ["BusError", "TargetOptions", "TargetWork", "TimedAction", "prepare", "run_target"]

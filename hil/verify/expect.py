@@ -248,16 +248,13 @@ def _eval_event(label: str, e: Mapping[str, Any], run: RunData) -> Outcome:
         else:
             t_ref = float(e["after_s"])
             origin = f"t = {num(t_ref)} s"
-        # early_s: how much earlier than its reference the event may be stamped, when the two
-        # come from different clocks (the harness's ecu_resumed and the target's model time,
-        # which lags the wall clock after a real-time violation)
-        early_s = float(e.get("early_s", 0.0))
-        later = [t for t in times if t >= t_ref - early_s - 1e-9]
+        # every event of a run is stamped in its model time (in real time the target stamps the
+        # harness's ecu_silent/ecu_resumed too), so an event caused by another never precedes it
+        later = [t for t in times if t >= t_ref - 1e-9]
         what = f"within {num(within_s)} s of {origin}"
         if later and later[0] - t_ref <= within_s + 1e-9:
-            ago = "before" if later[0] < t_ref else "after"
             return Outcome(label, PASS, f"{kind} at t = {later[0]:.4f} s, "
-                           f"{abs(later[0] - t_ref) * 1e3:.1f} ms {ago} ({what})",
+                           f"{(later[0] - t_ref) * 1e3:.1f} ms after ({what})",
                            window=(t_ref, t_ref + within_s))
         got = (f"{kind} came at t = {later[0]:.4f} s, {(later[0] - t_ref) * 1e3:.1f} ms after"
                if later else f"no {kind} event after it")

@@ -5,14 +5,19 @@ The target is :func:`hil.runner.wallclock.run_target` in this process; the ECU u
 either external (already on the bus: a real ECU, another process) or, with
 ``--with-reference-ecu``, hil's reference ECU started here as its own process (``hil ecu``) with
 the case's configuration, for the run's length. A case with ``ecu_silence: [t0, t1]`` stops that
-process with SIGSTOP at ``t0`` and resumes it with SIGCONT at ``t1`` (times of the run, from the
-target's first HIL_Engine1 frame seen on the bus), which is an ECU falling silent and coming back;
-the moment is logged as the ``ecu_silent`` event (and ``ecu_resumed``).
+process with SIGSTOP at ``t0`` and resumes it with SIGCONT at ``t1``, which is an ECU falling
+silent and coming back. ``t0`` and ``t1`` are model times of the run (the log's ``time_s``): the
+target itself sends each signal at its first tick at or after that time and logs the
+``ecu_silent`` (``ecu_resumed``) event at that tick's model time
+(:class:`hil.runner.wallclock.TimedAction`). So these events are on the clock of the target's
+own events (``fail_safe_entered``, ...) and of the signal log, also when a host stall made the
+model time lag the wall clock (a real-time violation resynchronises the schedule).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import os
 import signal
@@ -20,7 +25,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +36,7 @@ import yaml
 
 from hil.can.dbc import load_dbc
 from hil.errors import HilError
-from hil.runner.wallclock import TargetOptions, run_target
+from hil.runner.wallclock import TargetOptions, TimedAction, run_target
 from hil.verify.expect import RunData, case_verdict, evaluate
 from hil.verify.lockstep import base_result
 from hil.verify.prepare import (
@@ -47,8 +52,6 @@ from hil.verify.spec import TestCase
 
 #: imports, numba cache load, calibration before ``hil ecu`` prints its start line
 ECU_START_TIMEOUT_S = 120.0
-#: the target's prepare() (trim, warm-up) before its first frame
-TARGET_START_TIMEOUT_S = 120.0
 #: the ECU's first command after its start line (numba cache load, calibration, first period)
 ECU_FIRST_FRAME_TIMEOUT_S = 120.0
 
@@ -178,34 +181,25 @@ def _wait_for(bus: can.BusABC, frame_id: int, timeout_s: float) -> bool:
     return False
 
 
-class _Silencer(threading.Thread):
-    """Waits for the target's first HIL_Engine1, then SIGSTOPs the ECU at t0 and SIGCONTs at t1."""
+def _signal(pid: int, sig: signal.Signals) -> Callable[[], None]:
+    """A call that sends ``sig`` to ``pid`` and is silent when the process has ended already
+    (the case then fails on what the target saw, not on a traceback in the target's tick)."""
 
-    def __init__(self, bus_config: Mapping[str, Any], pid: int, window: tuple[float, float]) -> None:
-        super().__init__(name="hil-test-silencer", daemon=True)
-        self.bus = can.Bus(**dict(bus_config))
-        self.pid, self.window = pid, window
-        self.events: list[tuple[str, float]] = []
-        self.cancel = threading.Event()
+    def send() -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, sig)
 
-    def run(self) -> None:
-        try:
-            deadline = time.monotonic() + TARGET_START_TIMEOUT_S
-            t_zero = None
-            while t_zero is None and time.monotonic() < deadline and not self.cancel.is_set():
-                msg = self.bus.recv(0.2)
-                if msg is not None and msg.arbitration_id == _frame_id("HIL_Engine1"):
-                    t_zero = time.monotonic()
-        finally:
-            self.bus.shutdown()
-        if t_zero is None:
-            return
-        for (kind, sig), at in zip((("ecu_silent", signal.SIGSTOP), ("ecu_resumed", signal.SIGCONT)),
-                                   self.window, strict=True):
-            if self.cancel.wait(max(0.0, t_zero + at - time.monotonic())):
-                return
-            os.kill(self.pid, sig)
-            self.events.append((kind, time.monotonic() - t_zero))
+    return send
+
+
+def silence_actions(pid: int, window: tuple[float, float]) -> tuple[TimedAction, ...]:
+    """The target's actions for ``ecu_silence: [t0, t1]``: SIGSTOP the ECU process at model time
+    ``t0`` (event ``ecu_silent``), SIGCONT at ``t1`` (event ``ecu_resumed``)."""
+    t0, t1 = window
+    return (TimedAction(t0, "ecu_silent", f"ECU process {pid} stopped (SIGSTOP)",
+                        _signal(pid, signal.SIGSTOP)),
+            TimedAction(t1, "ecu_resumed", f"ECU process {pid} resumed (SIGCONT)",
+                        _signal(pid, signal.SIGCONT)))
 
 
 def run_realtime_case(case: TestCase, settings: Settings, opts: RealtimeOptions) -> CaseResult:
@@ -237,28 +231,23 @@ def run_realtime_case(case: TestCase, settings: Settings, opts: RealtimeOptions)
                             report=str(report_path), log=str(log), bus_log=str(bus_log),
                             record_period_s=settings.record_period_s, seed=case.seed,
                             handle_signals=False, verbose=False)
-    ecu = silencer = None
+    ecu = None
     try:
         if opts.with_reference_ecu:
             ecu = _EcuProcess(case, settings, opts, out)
             if case.ecu_silence is not None:
-                silencer = _Silencer(opts.bus_config, ecu.proc.pid, case.ecu_silence)
-                silencer.start()
+                options = dataclasses.replace(
+                    options, actions=silence_actions(ecu.proc.pid, case.ecu_silence))
         report = run_target(cfg, dict(opts.bus_config), options)
     except HilError as err:
         res.message = f"the run stopped: {type(err).__name__}: {err}"
         return res
     finally:
-        if silencer is not None:
-            silencer.cancel.set()
-            silencer.join(timeout=5)
         if ecu is not None:
             ecu.stop()
         res.wall_s, res.cpu_s = time.perf_counter() - wall0, time.process_time() - cpu0
     res.log_path, res.bus_log_path, res.report_path = str(log), str(bus_log), str(report_path)
-    events = _unique_events(report)
-    if silencer is not None:
-        events = sorted([*events, *silencer.events], key=lambda kt: kt[1])
+    events = _unique_events(report)  # the target's, ecu_silent/ecu_resumed included
     res.events = events
     counters, m = report.get("counters", {}), report.get("metrics_us", {})
     res.deadline = {

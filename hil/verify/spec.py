@@ -47,8 +47,7 @@ _NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 _KIND_KEYS: dict[str, tuple[str, ...]] = {
     "signal": ("signal", "relative_to", "within", "during", "settles_to", "within_s", "after_s",
                "after_event", "until_s", "max", "min", "overshoot_pct", "target"),
-    "event": ("event", "within_s", "of_event", "after_s", "early_s", "absent", "present", "count",
-              "during"),
+    "event": ("event", "within_s", "of_event", "after_s", "absent", "present", "count", "during"),
     "dtc": ("dtc", "present", "absent", "within_s", "after_s"),
     "counter": ("counter", "min", "max", "equals"),
     "report": ("report", "min", "max", "equals"),
@@ -93,7 +92,8 @@ class TestCase:
     expectations: tuple[Expectation, ...] = ()
     description: str = ""
     excluded: str = ""
-    #: real time with hil's own ECU process: stop it (SIGSTOP) over [t0, t1] s of the run
+    #: real time with hil's own ECU process: stop it (SIGSTOP) over [t0, t1] s of the run's
+    #: model time (the target sends the signals and stamps the events itself)
     ecu_silence: tuple[float, float] | None = None
 
     @property
@@ -168,9 +168,7 @@ def _check_keys(where: _Where, label: str, kind: str, e: Mapping[str, Any]) -> N
     for key in ("within_s", "after_s", "until_s", "max", "min", "equals", "overshoot_pct", "target"):
         if key in e and not _is_num(e[key]):
             raise where.error(f"{label}.{key}", "a number", e[key])
-    if "early_s" in e and not _is_num(e["early_s"]):
-        raise where.error(f"{label}.early_s", "a number", e["early_s"])
-    for key in ("within_s", "after_s", "early_s", "overshoot_pct"):
+    for key in ("within_s", "after_s", "overshoot_pct"):
         if key in e and e[key] < 0:
             raise where.error(f"{label}.{key}", "a number >= 0", e[key])
     for key in ("absent", "present"):

@@ -12,6 +12,7 @@ Nothing here asserts a timing figure: the verdicts use the case files' real-time
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import uuid
@@ -117,15 +118,33 @@ def test_realtime_reference_ecu_process_udp_multicast(tmp_path: Path) -> None:
 @pytest.mark.slow
 @pytest.mark.skipif(not hil_shm_registered(), reason="the hil_shm interface is not registered "
                     "with python-can yet (can.interfaces.BACKENDS / can.interface entry point)")
-def test_realtime_suite_on_hil_shm_with_reference_ecu_process(tmp_path: Path) -> None:
+def test_realtime_cases_on_hil_shm_with_reference_ecu_process(tmp_path: Path) -> None:
+    """The shipped cases that only real time can run (``clock: realtime``: the ECU falling
+    silent and coming back, the bus contract with the deadline report), against the reference
+    ECU as its own process on hil_shm. The cases that run on both clocks are the lockstep
+    suite's (tests/verify/test_verify_lockstep.py) and, in real time, rt_tipin above."""
     channel = f"hil-verify-{uuid.uuid4().hex[:8]}-shm"  # no trailing digits (BLF channel2int)
     code = main(["test", "--realtime", "--with-reference-ecu", "-i", "hil_shm", "-c", channel,
-                 str(SUITE), "--set", RING, "--out-dir", str(tmp_path / "out"),
-                 "--junit", str(tmp_path / "rt.xml"), "--no-progress"])
+                 str(SUITE / "fail_safe.yaml"), str(SUITE / "bus.yaml"), "--set", RING,
+                 "--out-dir", str(tmp_path / "out"), "--junit", str(tmp_path / "rt.xml"),
+                 "--no-progress"])
     suite = ET.parse(tmp_path / "rt.xml").getroot().find("testsuite")
     assert suite is not None
     failing = [(tc.get("name"), ET.tostring(tc, encoding="unicode")) for tc in suite.findall("testcase")
                if tc.find("failure") is not None or tc.find("error") is not None]
     assert code == 0 and not failing, failing
     ran = [tc.get("name") for tc in suite.findall("testcase") if tc.find("skipped") is None]
-    assert "fail_safe_on_ecu_silence" in ran
+    assert ran == ["fail_safe_on_ecu_silence", "bus_health_realtime"]
+    # one time base: the target stamped the harness's SIGSTOP/SIGCONT at its model time, so each
+    # reaction comes after its cause in the report, whatever the host did to the wall clock
+    report = json.loads((tmp_path / "out" / "fail_safe_on_ecu_silence" / "report.json").read_text())
+    first = {}
+    for e in report["events"]:
+        first.setdefault(e["kind"], e)
+    # at the first tick at or after the window's ends (a catching-up tick makes several steps)
+    steps = 1 + load_config().get("realtime.overrun_policy.max_catchup_steps")
+    assert 1.0 <= first["ecu_silent"]["t_s"] <= 1.0 + steps * 5e-4
+    assert 1.5 <= first["ecu_resumed"]["t_s"] <= 1.5 + steps * 5e-4
+    entered = [e["t_s"] for e in report["events"] if e["kind"] == "fail_safe_entered"]
+    left = [e["t_s"] for e in report["events"] if e["kind"] == "fail_safe_left"]
+    assert [t for t in entered if t >= 1.0] and [t for t in left if t >= 1.5]
