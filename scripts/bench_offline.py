@@ -8,6 +8,12 @@ Measured side by side in one process, JIT compilation excluded (one warm-up run 
   example with each baseline and a 12 s idle run (issue 3: >= 100x; docs/architecture.md section 4: >= 200x).
 
 Usage: ``.venv/bin/python scripts/bench_offline.py [--repeat N] [--json FILE]``. Prints a table.
+
+Side by side, two (or more) source trees from one venv, interleaved round by round (A, B, A, B,
+...; see ``scripts/_ab.py``), each run a child process of this script with the tree's
+``PYTHONPATH`` and its own ``NUMBA_CACHE_DIR``; medians over the rounds and ratios to the first::
+
+    .venv/bin/python scripts/bench_offline.py --tree /tmp/base --tree . --rounds 4 [--repeat 3]
 """
 
 from __future__ import annotations
@@ -15,11 +21,12 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
-from hil.config import load_config
-from hil.runner.offline import simulate
-from hil.scenario import load_scenario
+from _ab import add_tree_arguments, child, interleave, print_ab_table, trees_from_args
 
 CASES = (
     # (label, scenario, ecu, duration_s, record_period_s, target factor)
@@ -30,12 +37,54 @@ CASES = (
 )
 
 
+#: short names of the cases in the side-by-side table
+SHORT = ("plant", "AMS", "SD", "idle")
+
+
+def side_by_side(args: argparse.Namespace) -> int:
+    """``--tree``: this script in each tree, interleaved; the table of medians and ratios."""
+    trees = trees_from_args(args)
+    out_dir = Path(tempfile.mkdtemp(prefix="hil-bench-offline-"))
+
+    def run(tree: Any, rnd: int) -> dict[str, Any] | None:
+        out = out_dir / f"{rnd}-{trees.index(tree)}.json"
+        me = str(Path(__file__).resolve())
+        proc = child([me, "--repeat", str(args.repeat), "--json", str(out)], tree, 3600)
+        if proc.returncode != 0 or not out.exists():
+            print(f"{tree.label}: failed (rc {proc.returncode}): {proc.stderr[-800:]}")
+            return None
+        rows = json.loads(out.read_text())
+        return {short: row["realtime_factor"] for short, row in zip(SHORT, rows, strict=True)}
+
+    print("lockstep speed side by side: x real time of the run loop (higher is faster), "
+          f"median of {args.repeat} per run")
+    for i, (label, *_rest) in enumerate(CASES):
+        print(f"  {SHORT[i]}: {label}")
+    results = interleave(trees, args.rounds, run)
+    print()
+    rows = print_ab_table(results, [(s, f"{s} x") for s in SHORT])
+    if args.json:
+        Path(args.json).write_text(json.dumps({"trees": rows, "runs": results}, indent=2))
+    return 0
+
+
 def main() -> int:
     """Run every case ``--repeat`` times; print the median real-time factor against its target."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", help="also write the figures as JSON")
+    ap.add_argument("--rounds", type=int, default=3, help="with --tree: rounds of A, B (default 3)")
+    add_tree_arguments(ap)
     args = ap.parse_args()
+    if args.tree:
+        return side_by_side(args)
+    from hil.config import load_config
+    from hil.scenario import load_scenario
+
+    try:
+        from hil.runner.offline import simulate
+    except ModuleNotFoundError:  # a tree from before hil/target/ became hil/runner/
+        from hil.target.offline import simulate  # type: ignore[no-redef]
     cfg = load_config()
     rows = []
     for label, name, ecu, duration_s, record_s, target in CASES:

@@ -24,6 +24,12 @@ pass/fail, the loop's figure being the mean of its before and after runs (median
 The host's load average and CPU steal during the whole benchmark are printed beside them. Usage::
 
     .venv/bin/python scripts/bench_rt.py --duration 60 [--rounds 2] [--bus shm] [--json out.json]
+
+``--tet-only --tree BASE --tree NEW`` measures only the target's own TET per cycle with the ECU
+(``hil run`` + ``hil ecu`` as its own process), tree by tree, interleaved round by round, and
+prints the medians side by side (``scripts/_bench_tet.py``)::
+
+    .venv/bin/python scripts/bench_rt.py --tet-only --tree /tmp/base --tree . --duration 30 --rounds 4
 """
 
 from __future__ import annotations
@@ -45,6 +51,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
+
+from _ab import add_tree_arguments  # noqa: E402
 
 from hil.config.loader import load_config  # noqa: E402
 from hil.rt.attribution import SyntheticWork  # noqa: E402
@@ -258,7 +266,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-cyclictest", action="store_true")
     ap.add_argument("--no-hil", action="store_true", help="only the loop and cyclictest")
     ap.add_argument("--json", type=Path, default=None, help="write all figures here")
+    ap.add_argument("--tet-only", action="store_true",
+                    help="only the target's TET with the ECU, of each --tree side by side "
+                    "(bus udp by default: udp_multicast in a private netns)")
+    ap.add_argument("--warm-up", type=float, default=5.0, metavar="S",
+                    help="--tet-only: seconds of the uncounted first run of each tree (default 5)")
+    add_tree_arguments(ap)
     args = ap.parse_args(argv)
+    if args.tet_only:
+        import _bench_tet
+
+        if "--bus" not in (argv if argv is not None else sys.argv):
+            args.bus = "udp"  # every tree has it; hil_shm only the newer ones
+        if not args.tree:
+            args.tree = [ROOT]
+        return _bench_tet.main(args)
 
     cfg = load_config()
     settings = RtSettings.from_config(cfg["realtime"])
