@@ -2,8 +2,10 @@
 
 One virtual environment runs them all: each run is a child process with ``PYTHONPATH`` set to
 its tree (which wins over the venv's editable install) and its own ``NUMBA_CACHE_DIR``, so no
-tree loads another's compiled kernels. Trees take turns round by round (A, B, A, B, ...): on a
-shared host the load drifts from minute to minute, and interleaving spreads the drift over both.
+tree loads another's compiled kernels. The editable install still supplies the modules a tree
+lacks, so a child asks its tree what it has (a file's existence), never ``try: import``.
+Trees take turns round by round (A, B, A, B, ...): on a shared host the load drifts from minute
+to minute, and interleaving spreads the drift over both.
 The tables give the median over the rounds of each figure and its ratio to the first tree.
 """
 

@@ -78,12 +78,15 @@ def main() -> int:
     args = ap.parse_args()
     if args.tree:
         return side_by_side(args)
+    import hil
     from hil.config import load_config
     from hil.scenario import load_scenario
 
-    try:
+    # ask the tree, not the import system: the venv's editable install supplies the modules a
+    # tree lacks (hil.runner for a tree from before hil/target/ became hil/runner/)
+    if (Path(hil.__file__).parent / "runner" / "offline.py").exists():
         from hil.runner.offline import simulate
-    except ModuleNotFoundError:  # a tree from before hil/target/ became hil/runner/
+    else:
         from hil.target.offline import simulate  # type: ignore[no-redef]
     cfg = load_config()
     rows = []
