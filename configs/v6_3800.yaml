@@ -229,6 +229,8 @@ sensors:                           # docs/model.md F (the paper's sensspec.m); r
     v_rich_v: 0.9
     slope_per_lambda: 150.0
     adc_bits: 8
+    wideband_tau_s: 0.1            # wideband (LSU-type) sensor, when the signal map sends ego_lambda/ego_afr:
+                                   #   its own lag after mixing (t63 ~0.1 s with its controller), digital
   temperature:                     # manifold, coolant, ambient: digital, 1 K steps from -40 degC (DBC)
     tau_s: 0.0
     lsb_k: 1.0
@@ -333,6 +335,9 @@ ecu:
     max_throttle_rate_deg_s: 20.0  #   no throttle transient (rate of the filtered TPS) ...
     throttle_filter_s: 0.05        #   (TPS low-pass for that rate: 10-bit noise alone is 22 deg/s raw)
     transient_hold_s: 0.5          #   ... for this long (the integrator is frozen meanwhile)
+    stoich_afr: 14.6               # the ECU's belief of engine.af_stoich: a wideband AFR signal -> lambda
+    wideband_kp: 0.2               # wideband sensor (signal map ego_lambda/ego_afr): PI on AFR/target_af - 1,
+    wideband_ki_per_s: 1.0         #   checked in lockstep (tests/runner/test_wideband.py)
   idle:                            # idle-speed PI on rpm through the IAC, active at closed throttle
     enabled: true
     target_rpm: 700.0
@@ -352,6 +357,7 @@ ecu:
     maf_g_s: [0.0, 250.0]
     throttle_deg: [-5.0, 95.0]
     ego_v: [0.0, 1.2]
+    ego_lambda: [0.5, 16.0]        # wideband: rich limit to free air (a fuel cut reads lean, not faulty)
     manifold_temp_degc: [-40.0, 150.0]
     coolant_temp_degc: [-40.0, 150.0]
     default_manifold_temp_degc: 27.0   # used for speed-density while ManifoldTemp is faulty or stale

@@ -6,12 +6,14 @@
 # The DBC has other ids (EngSensors1 is 29-bit), other names, Motorola signals, other units
 # (MAP in hPa, MAF in kg/h, coolant in K with an offset, pulse width in us, baro in mbar), a
 # frame without GenMsgCycleTime (EngSensors2: its period is given below) and signals this map
-# does not name (OilPress, FuelPumpReq: they go out at their GenSigStartValue). The sensor
+# does not name (OilPress, FuelPumpReq: they go out at their GenSigStartValue). Its multiplexed
+# wideband frame EngSensors3 is used by generic_ems_wideband.yaml. The sensor
 # scalings are the default configuration's, expressed in the DBC's units, so the run matches
 # the shipped DBC's. See docs/can.md for the keys.
 can:
   dbc: dbc/examples/generic_ems.dbc   # relative to this file, else a file hil ships
-  rest_bus: false                     # true: the rig also sends RigInfo (1 s, start values)
+  rest_bus: false                     # true: the rig also sends RigInfo (1 s) and EngSensors3
+                                      #   (10 ms, page by page) at their start values
   signal_map:
     nodes: {hil: TestRig, ecu: EMS}
     sensors:

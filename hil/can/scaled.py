@@ -6,12 +6,13 @@ contiguous run of bits of ``int.from_bytes(data, "little")`` and a Motorola sign
 ``int.from_bytes(data, "big")`` (see :mod:`hil.can.layout`), so each signal costs one shift and
 one mask. A codec of Intel integer signals only (the shipped DBC) takes a loop specialised for
 that case, as fast as a hand-written packer. :func:`base_payload` gives the bytes of the signals
-a codec does not touch, at their start values.
+a codec does not touch, at their start values. :class:`PagedCodec` decodes a multiplexed frame by
+its selector, with one :class:`ScaledCodec` per page.
 """
 
 from __future__ import annotations
 
-from collections.abc import MutableSequence, Sequence
+from collections.abc import Mapping, MutableSequence, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -118,6 +119,47 @@ class ScaledCodec:
         if be:
             le |= int.from_bytes(be.to_bytes(n, "big"), "little")
         return bytearray(le.to_bytes(n, "little"))
+
+
+class PagedCodec:
+    """Decode a multiplexed frame by its selector: one :class:`ScaledCodec` per page.
+
+    :param layout: the frame (it must have a selector).
+    :param pages: selector value -> the codec of that page's signals, in the order that numbers
+        the pages (:meth:`decode_into` returns 1 + that position).
+    :raises ValueError: for a frame without a multiplexer selector.
+    """
+
+    def __init__(self, layout: FrameLayout, pages: Mapping[int, ScaledCodec]) -> None:
+        if layout.selector is None:
+            raise ValueError(f"message {layout.label} is not multiplexed")
+        sel = layout.selector
+        self.layout = layout
+        self.length = layout.length
+        self._sel = (sel.big_endian, sel.shift, sel.mask)
+        #: selector value -> (1 + page position, codec)
+        self._pages = {value: (i + 1, codec) for i, (value, codec) in enumerate(pages.items())}
+
+    def page_of(self, data: bytes | bytearray) -> int:
+        """The selector's raw value in ``data`` (-1 when the frame is too short)."""
+        if len(data) < self.length:
+            return -1
+        big, shift, mask = self._sel
+        return (int.from_bytes(data[: self.length], "big" if big else "little") >> shift) & mask
+
+    def decode_into(
+        self, data: bytes | bytearray, out: MutableSequence[float] | npt.NDArray[np.float64]
+    ) -> int:
+        """Decode the page ``data`` carries into ``out``.
+
+        :returns: 1 + the page's position (truthy, as :meth:`ScaledCodec.decode_into`'s True is
+            1 + position 0), or 0 when nothing was decoded: a short frame or a page the DBC does
+            not define.
+        """
+        entry = self._pages.get(self.page_of(data))
+        if entry is None or not entry[1].decode_into(data, out):
+            return 0
+        return entry[0]
 
 
 def base_payload(layout: FrameLayout, exclude: Sequence[str]) -> int:

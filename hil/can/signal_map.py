@@ -10,8 +10,13 @@ A map names, per quantity, the ``FRAME.SIGNAL`` of a DBC that carries it (the co
     commands: {pulse_width_ms: ECU_Command.InjectorPulseWidth, ...}
     frames:   {HIL_Engine1: {alive_counter: Engine1Counter, period_ms: 5}, ...}
 
-A value may also be a mapping ``{signal: FRAME.SIGNAL, unit: hPa}`` when the DBC's unit text is
-missing or unusual. :func:`resolve` checks a map against a loaded DBC and returns a
+A value may also be a mapping ``{signal: FRAME.SIGNAL, unit: hPa, page: 2}``: ``unit`` when the
+DBC's unit text is missing or unusual, ``page`` to put a sensor quantity on one page of a
+multiplexed frame when its signal is on several (default: every page the DBC puts the signal on).
+A multiplexed sensor frame is sent one page per period, round-robin in ascending selector order
+(:attr:`MappedFrame.pages`), so each page is refreshed every ``len(pages) * period``.
+
+:func:`resolve` checks a map against a loaded DBC and returns a
 :class:`CanMap`: the frames each side sends, with their periods (the map's ``period_ms``, else the
 DBC's ``GenMsgCycleTime``), alive counters and unit conversions. A map may carry a subset: the
 commands it does not carry are listed in :attr:`CanMap.open_loop_commands` (they come from the
@@ -25,89 +30,22 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import Any
 
 from hil.can.dbc import Dbc
 from hil.can.layout import NS_PER_MS, FrameLayout, SignalLayout
+from hil.can.quantities import (
+    COMMANDS,
+    DEFAULT_MAP,
+    EGO_QUANTITIES,
+    FRAME_KEYS,
+    SECTIONS,
+    SENSORS,
+    STATUS,
+    TARGET_KEYS,
+)
 from hil.can.units import canonical, conversion, dimension, units_of
 from hil.errors import DbcError, UnitError
-
-#: HIL -> ECU sensor quantities and their units (the reference ECU's input names)
-SENSORS: Final[dict[str, str]] = {
-    "speed_rpm": "rpm",
-    "map_kpa": "kPa",
-    "maf_g_s": "g/s",
-    "maf_v": "V",
-    "throttle_deg": "deg",
-    "ego_v": "V",  # narrowband (switching) EGO voltage
-    "ego_lambda": "lambda",  # wideband EGO, as lambda ...
-    "ego_afr": "AFR",  # ... or as air/fuel ratio
-    "manifold_temp_degc": "degC",
-    "coolant_temp_degc": "degC",
-    "ambient_temp_degc": "degC",
-    "baro_kpa": "kPa",
-}
-#: at most one EGO quantity per map
-EGO_QUANTITIES: Final = ("ego_v", "ego_lambda", "ego_afr")
-
-#: HIL -> ECU status quantities (counts and flags, no unit)
-STATUS: Final[dict[str, str]] = {
-    "tick_count": "",
-    "overrun_count": "",
-    "fail_safe": "",
-    "engine_stalled": "",
-    "rejected_frames": "",
-}
-
-#: ECU -> HIL command quantities and their units, in the order of ``hil.io.actuators.Commands``
-#: (the one ordering of the commands in hil)
-COMMANDS: Final[dict[str, str]] = {
-    "pulse_width_ms": "ms",
-    "soi_to_ivc_deg": "deg",
-    "spark_adv_deg": "deg",
-    "egr_pct": "%",
-    "iac_pct": "%",
-}
-
-SECTIONS: Final = {"sensors": SENSORS, "status": STATUS, "commands": COMMANDS}
-FRAME_KEYS: Final = ("alive_counter", "period_ms", "e2e")
-
-#: the map of the shipped ``dbc/hil_engine.dbc``
-DEFAULT_MAP: Final[dict[str, Any]] = {
-    "nodes": {"hil": "HIL", "ecu": "ECU"},
-    "sensors": {
-        "speed_rpm": "HIL_Engine1.EngineSpeed",
-        "map_kpa": "HIL_Engine1.ManifoldPressure",
-        "maf_g_s": "HIL_Engine1.MassAirFlow",
-        "throttle_deg": "HIL_Engine1.ThrottlePosition",
-        "maf_v": "HIL_Engine1.MafSensorVoltage",
-        "ego_v": "HIL_Engine2.EgoVoltage",
-        "manifold_temp_degc": "HIL_Engine2.ManifoldTemp",
-        "coolant_temp_degc": "HIL_Engine2.CoolantTemp",
-        "ambient_temp_degc": "HIL_Engine2.AmbientTemp",
-        "baro_kpa": "HIL_Engine2.BaroPressure",
-    },
-    "status": {
-        "tick_count": "HIL_Status.TickCount",
-        "overrun_count": "HIL_Status.OverrunCount",
-        "fail_safe": "HIL_Status.FailSafeActive",
-        "engine_stalled": "HIL_Status.EngineStalled",
-        "rejected_frames": "HIL_Status.RejectedFrames",
-    },
-    "commands": {
-        "pulse_width_ms": "ECU_Command.InjectorPulseWidth",
-        "soi_to_ivc_deg": "ECU_Command.SoiToIvc",
-        "spark_adv_deg": "ECU_Command.SparkAdvance",
-        "egr_pct": "ECU_Command.EgrValveCmd",
-        "iac_pct": "ECU_Command.IacValveCmd",
-    },
-    "frames": {
-        "HIL_Engine1": {"alive_counter": "Engine1Counter"},
-        "HIL_Engine2": {"alive_counter": "Engine2Counter"},
-        "HIL_Status": {"alive_counter": "StatusCounter"},
-        "ECU_Command": {"alive_counter": "AliveCounter"},
-    },
-}
 
 
 @dataclass(frozen=True)
@@ -123,6 +61,18 @@ class MappedSignal:
     unit: str
     gain: float
     bias: float
+    #: the page (selector value) the map puts the quantity on; None: every page of its signal
+    page: int | None = None
+
+    @property
+    def pages(self) -> tuple[int, ...] | None:
+        """The pages the quantity travels on (None: a plain frame, or a signal on every page)."""
+        return (self.page,) if self.page is not None else self.signal.mux_ids
+
+    def on_page(self, page: int) -> bool:
+        """True when the quantity travels on page ``page`` of its (multiplexed) frame."""
+        pages = self.pages
+        return pages is None or page in pages
 
     @property
     def key(self) -> str:
@@ -157,6 +107,13 @@ class MappedFrame:
     counter: SignalLayout | None
     #: reserved for end-to-end protection (``frames.<name>.e2e``), unread here
     e2e: Mapping[str, Any] | None
+    #: a multiplexed frame's pages (selector values the DBC defines), ascending: sent one page
+    #: per period, round-robin; empty for a plain frame
+    pages: tuple[int, ...] = ()
+
+    def page_signals(self, page: int) -> tuple[MappedSignal, ...]:
+        """The quantities page ``page`` carries (all of them for a plain frame)."""
+        return tuple(ms for ms in self.signals if ms.on_page(page))
 
 
 @dataclass(frozen=True)
@@ -187,20 +144,25 @@ class CanMap:
                 f"sensors not sent: {', '.join(self.unsent_sensors) or 'none'}")
 
 
-def _target(value: Any, key: str, where: str) -> tuple[str, str, str | None]:
-    unit = None
+def _target(value: Any, key: str, where: str) -> tuple[str, str, str | None, int | None]:
+    unit = page = None
     if isinstance(value, Mapping):
-        unknown = set(value) - {"signal", "unit"}
+        unknown = set(value) - set(TARGET_KEYS)
         if unknown or "signal" not in value:
             raise DbcError(f"{where}: {key}: expected FRAME.SIGNAL or {{signal: FRAME.SIGNAL, "
-                           f"unit: UNIT}}, got {dict(value)!r}")
+                           f"unit: UNIT, page: N}}, got {dict(value)!r}")
         unit = value.get("unit")
+        page = value.get("page")
+        if page is not None and (isinstance(page, bool) or not isinstance(page, int)
+                                 or page < 0):
+            raise DbcError(f"{where}: {key}.page: expected a selector value (an integer >= 0), "
+                           f"got {page!r}")
         value = value["signal"]
     if not isinstance(value, str) or value.count(".") != 1 or value.startswith(".") \
             or value.endswith("."):
         raise DbcError(f"{where}: {key}: expected FRAME.SIGNAL, got {value!r}")
     frame, signal = value.split(".")
-    return frame, signal, None if unit is None else str(unit)
+    return frame, signal, None if unit is None else str(unit), page
 
 
 def check_map_structure(signal_map: Mapping[str, Any], where: str) -> None:
@@ -223,7 +185,8 @@ def check_map_structure(signal_map: Mapping[str, Any], where: str) -> None:
             _target(value, f"{section}.{q}", where)
     egos = [q for q in EGO_QUANTITIES if q in (signal_map.get("sensors") or {})]
     if len(egos) > 1:
-        raise DbcError(f"{where}: sensors: one EGO quantity at most, got {', '.join(egos)}")
+        raise DbcError(f"{where}: sensors: one EGO quantity at most (the narrowband voltage "
+                       f"ego_v, or the wideband ego_lambda or ego_afr), got {', '.join(egos)}")
     nodes = signal_map.get("nodes") or {}
     if not isinstance(nodes, Mapping) or set(nodes) - {"hil", "ecu"}:
         raise DbcError(f"{where}: nodes: expected {{hil: NODE, ecu: NODE}}, got {nodes!r}")
@@ -241,11 +204,42 @@ def check_map_structure(signal_map: Mapping[str, Any], where: str) -> None:
                            f"ms, got {period!r}")
 
 
+def frame_pages(frame: FrameLayout) -> tuple[int, ...]:
+    """The pages (selector values) a multiplexed frame's DBC defines, ascending; () if plain."""
+    if frame.selector is None:
+        return ()
+    return tuple(sorted({i for s in frame.signals if s.mux_ids for i in s.mux_ids}))
+
+
+def _check_page(dbc: Dbc, frame: FrameLayout, sig: SignalLayout, section: str, key: str,
+                page: int | None) -> None:
+    """A signal on a page: only sensors, never the selector, and an existing page."""
+    where = f'{dbc.path}: signal "{sig.name}" of message {frame.label}'
+    if frame.selector is None:
+        if page is not None:
+            raise DbcError(f"{where}: {key}.page = {page}, but the message is not multiplexed")
+        return
+    if sig.is_multiplexer:
+        raise DbcError(f"{where} is the multiplexer selector: it cannot carry {key} (the HIL "
+                       "sets it to the page it sends)")
+    if section != "sensors" and sig.mux_ids is not None:
+        raise DbcError(f"{where} is on page(s) {', '.join(map(str, sig.mux_ids))} of selector "
+                       f'"{frame.selector.name}": multiplexed {section} signals are not '
+                       f"supported ({key}); only sensor frames are sent page by page")
+    if page is not None:
+        pages = sig.mux_ids if sig.mux_ids is not None else frame_pages(frame)
+        if page not in pages:
+            raise DbcError(
+                f"{where} is on page(s) {', '.join(map(str, pages))} of selector "
+                f'"{frame.selector.name}": {key}.page = {page} does not exist there')
+
+
 def _map_signal(dbc: Dbc, section: str, quantity: str, value: Any, where: str) -> MappedSignal:
     key = f"{section}.{quantity}"
-    frame_name, signal_name, unit_text = _target(value, key, where)
+    frame_name, signal_name, unit_text, page = _target(value, key, where)
     sig = dbc.signal(frame_name, signal_name, key)
     frame = dbc.frame(frame_name)
+    _check_page(dbc, frame, sig, section, key, page)
     want = SECTIONS[section][quantity]
     have = sig.unit if unit_text is None else unit_text
     if section == "status":
@@ -258,7 +252,7 @@ def _map_signal(dbc: Dbc, section: str, quantity: str, value: Any, where: str) -
             f'{dbc.path}: signal "{signal_name}" of message {frame.label} has unit "{have}", '
             f"expected a {dim} unit ({', '.join(units_of(dim))}) for {key}: {err}"
         ) from None
-    return MappedSignal(quantity, section, frame, sig, canonical(want), gain, bias)
+    return MappedSignal(quantity, section, frame, sig, canonical(want), gain, bias, page)
 
 
 def _period_ns(frame: FrameLayout, settings: Mapping[str, Any], dbc: Dbc, use: str) -> int:
@@ -343,12 +337,16 @@ def resolve(
             if (layout.name, counter.name) in used:
                 raise DbcError(f'{where}: frames.{layout.name}.alive_counter "{counter.name}" is '
                                f"also {used[(layout.name, counter.name)]}")
+            if counter.mux_ids is not None or counter.is_multiplexer:
+                raise DbcError(f'{dbc.path}: alive counter "{counter.name}" of message '
+                               f"{layout.label} is not on every page of the multiplexed frame "
+                               "(it must count every frame sent)")
         sigs = tuple(ms for s in section_names for ms in mapped[s].values()
                      if ms.frame is layout)
         order = {sig.name: i for i, sig in enumerate(layout.signals)}
         sigs = tuple(sorted(sigs, key=lambda ms: order[ms.signal.name]))
         return MappedFrame(layout, _period_ns(layout, conf, dbc, use), sigs, counter,
-                           conf.get("e2e"))
+                           conf.get("e2e"), frame_pages(layout))
 
     status_names = {ms.frame.name for ms in mapped["status"].values()}
     if len(status_names) > 1:
@@ -385,3 +383,10 @@ def resolve(
 def _common_sender(dbc: Dbc, names: set[str]) -> str | None:
     senders = {s for n in names for s in dbc.frame(n).senders}
     return senders.pop() if len(senders) == 1 else None
+
+
+__all__ = [
+    "COMMANDS", "DEFAULT_MAP", "EGO_QUANTITIES", "FRAME_KEYS", "SECTIONS", "SENSORS", "STATUS",
+    "TARGET_KEYS", "CanMap", "MappedFrame", "MappedSignal", "check_map_structure", "frame_pages",
+    "resolve",
+]

@@ -1,5 +1,6 @@
 """``hil config``: print the validated configuration after layering and overrides, and which
-commands and sensors the signal map leaves out (resolved against the DBC)."""
+commands come from the open-loop configuration (with their values) and which sensors are not
+sent, as the signal map resolved against the DBC leaves them out."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Print the configuration (or one section), its digest, and what the signal map carries."""
     from hil.can.settings import load_can
+    from hil.io.open_loop import describe_listing, open_loop_listing
 
     cfg = config_from_args(args)
     cmap = load_can(cfg.tree)
@@ -29,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"# sources: {', '.join(cfg.sources)}; overrides: {list(cfg.overrides)}")
     print(f"# digest: {cfg.digest}")
     print(f"# can: {cmap.dbc.path}")
-    for line in cmap.describe().splitlines():
+    for line in describe_listing(open_loop_listing(cfg.tree, cmap)):
         print(f"# can: {line}")
     print(yaml.safe_dump(tree, sort_keys=False, width=120))
     return 0

@@ -79,6 +79,9 @@ ECU: dict[str, Any] = {
         "max_throttle_rate_deg_s": Num(0.0, 10000.0, unit="deg/s", lo_open=True),
         "throttle_filter_s": Num(0.0, 10.0, unit="s", lo_open=True),
         "transient_hold_s": Num(0.0, 60.0, unit="s"),
+        "stoich_afr": Num(1.0, 40.0),
+        "wideband_kp": Num(0.0, 10.0),
+        "wideband_ki_per_s": Num(0.0, 100.0, unit="1/s"),
     },
     "idle": {
         "enabled": Flag(),
@@ -100,6 +103,7 @@ ECU: dict[str, Any] = {
         "maf_g_s": _range("g/s", 0.0, 1000.0),
         "throttle_deg": _range("deg", -20.0, 110.0),
         "ego_v": _range("V", 0.0, 5.0),
+        "ego_lambda": _range("lambda", 0.0, 100.0),
         "manifold_temp_degc": _range("degC", -40.0, 215.0),
         "coolant_temp_degc": _range("degC", -40.0, 215.0),
         "default_manifold_temp_degc": Num(-40.0, 215.0, unit="degC"),

@@ -34,6 +34,7 @@ class InputLimits:
     maf_g_s: tuple[float, float]
     throttle_deg: tuple[float, float]
     ego_v: tuple[float, float]
+    ego_lambda: tuple[float, float]
     manifold_temp_degc: tuple[float, float]
     coolant_temp_degc: tuple[float, float]
     default_manifold_temp_degc: float
@@ -41,7 +42,8 @@ class InputLimits:
 
 @dataclass(frozen=True)
 class EgoTrim:
-    """Closed-loop EGO trim: a PI on the switching sensor's rich/lean state around a multiplier."""
+    """Closed-loop EGO trim around a fuel multiplier: a PI on the switching sensor's rich/lean
+    state (narrowband), or on the relative A/F error of a wideband sensor."""
 
     enabled: bool
     switch_voltage_v: float
@@ -54,6 +56,11 @@ class EgoTrim:
     max_throttle_rate_deg_s: float
     throttle_filter_s: float
     transient_hold_s: float
+    #: the ECU's belief of the fuel's stoichiometric A/F (AFR <-> lambda of a wideband sensor)
+    stoich_afr: float
+    #: wideband PI: fuel fraction per unit of relative A/F error (AFR / target_af - 1), and per s
+    wideband_kp: float
+    wideband_ki_per_s: float
 
 
 @dataclass(frozen=True)
@@ -220,6 +227,7 @@ def _input_limits(node: Mapping[str, Any]) -> InputLimits:
         maf_g_s=_pair(node["maf_g_s"], f"{p}.maf_g_s"),
         throttle_deg=_pair(node["throttle_deg"], f"{p}.throttle_deg"),
         ego_v=_pair(node["ego_v"], f"{p}.ego_v"),
+        ego_lambda=_pair(node["ego_lambda"], f"{p}.ego_lambda"),
         manifold_temp_degc=_pair(node["manifold_temp_degc"], f"{p}.manifold_temp_degc"),
         coolant_temp_degc=_pair(node["coolant_temp_degc"], f"{p}.coolant_temp_degc"),
         default_manifold_temp_degc=float(node["default_manifold_temp_degc"]),

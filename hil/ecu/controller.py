@@ -35,11 +35,16 @@ class ReferenceEcu:
     """The paper's baseline controller plus the usual production options (see :mod:`hil.ecu.kernel`).
 
     :param cal: the calibration, from :func:`hil.ecu.calibration_from_config`.
+    :param wideband_ego: the EGO trim reads the wideband ``ego_lambda`` input (proportional
+        error) instead of the narrowband ``ego_v`` (rich/lean switching); the node sets it from
+        the signal map.
     """
 
-    def __init__(self, cal: EcuCalibration) -> None:
+    def __init__(self, cal: EcuCalibration, *, wideband_ego: bool = False) -> None:
         self.cal = cal
+        self.wideband_ego = wideband_ego
         self._cal, self._tables, self._offsets = pack_calibration(cal)
+        self._cal[lay.C_EGO_WIDEBAND] = 1.0 if wideband_ego else 0.0
         self._state = np.empty(lay.N_STATE, dtype=np.float64)
         self._inputs = np.empty(lay.N_IN, dtype=np.float64)
         #: the outputs of the latest step (``O_*``), rewritten by every step

@@ -39,6 +39,14 @@ One step, in the order of the paper's Fig. 4 (input conditioning, algorithms, ou
    when warm, running, settled after start and with no throttle transient (the rate of a 50 ms
    low-pass filtered TPS, so ADC noise is not a transient); otherwise the integrator is frozen
    (its learned value kept) and the P term dropped.
+   With a **wideband** EGO (the signal map carries ``ego_lambda`` or ``ego_afr``; the node sets
+   ``C_EGO_WIDEBAND``) the same PI works on the proportional error instead of a sign:
+   ``e = lambda * stoich_afr / target_af - 1`` (the relative A/F error, lean positive), the
+   integrator ramps at ``wideband_ki_per_s * e`` and the P term is ``wideband_kp * e``; the same
+   enable conditions, limit and freeze. The lambda is conditioned against ``ecu.inputs.ego_lambda``.
+   With kp = 0.2 and ki = 1.0/s (a PI zero at 5 rad/s, below the ~0.3 s of film, exhaust
+   transport, mixing and sensor lag) the 10 % injector error of the narrowband case settles to
+   the target A/F in lockstep within ~3 s, without the limit cycle.
 4. **Spark** = sigma_MBT(N, MAP) + correction(EGR command), clamped to the ECU's advance limits.
 5. **EGR** from its (N, MAP) schedule (all zero by default: off).
 6. **Idle speed.** At closed throttle (TPS below ``idle.throttle_threshold_deg``) a PI on rpm drives
@@ -189,7 +197,7 @@ def ecu_step(state: np.ndarray, cal: np.ndarray, tables: np.ndarray, offsets: np
     offsets : ndarray(int64, ndim=1), shape (N_TABLES*TB_STRIDE,)
         Where each ``T_*`` table sits in ``tables``.
     inputs : ndarray(float64, ndim=1), shape (N_IN,)
-        Sensor values ``I_*`` in engineering units (rpm, kPa, g/s, deg, V, degC) and the two
+        Sensor values ``I_*`` in engineering units (rpm, kPa, g/s, deg, V, lambda, degC) and the two
         frame ages in s (``inf`` before the first frame).
     out : ndarray(float64, ndim=1), shape (N_OUT,)
         Written with the outputs ``O_*`` (ms, deg, %, g/s, mg; flags 0.0/1.0, the fault bits as
@@ -232,7 +240,13 @@ def ecu_step(state: np.ndarray, cal: np.ndarray, tables: np.ndarray, offsets: np
     tps_deg, bad = _condition(inputs[lay.I_THROTTLE_DEG], cal, lay.C_THROTTLE_DEG_RANGE)
     if bad:
         faults |= FAULT_TPS
-    ego_v, bad_ego = _condition(inputs[lay.I_EGO_V], cal, lay.C_EGO_V_RANGE)
+    wideband = cal[lay.C_EGO_WIDEBAND] != 0.0
+    if wideband:
+        ego_lambda, bad_ego = _condition(inputs[lay.I_EGO_LAMBDA], cal, lay.C_EGO_LAMBDA_RANGE)
+        ego_v = 0.0
+    else:
+        ego_v, bad_ego = _condition(inputs[lay.I_EGO_V], cal, lay.C_EGO_V_RANGE)
+        ego_lambda = 1.0
     if bad_ego:
         faults |= FAULT_EGO
     mat_degc, bad = _condition(inputs[lay.I_MANIFOLD_TEMP_DEGC], cal,
@@ -275,7 +289,14 @@ def ecu_step(state: np.ndarray, cal: np.ndarray, tables: np.ndarray, offsets: np
         and t_s - state[lay.S_START_T_S] >= cal[lay.C_EGO_ENABLE_DELAY_S]
         and t_s - state[lay.S_EGO_TRANSIENT_T_S] >= cal[lay.C_EGO_TRANSIENT_HOLD_S]
     )
-    if ego_active:
+    if ego_active and wideband:
+        limit = cal[lay.C_EGO_INTEGRAL_LIMIT]
+        # the relative A/F error, lean positive -> more fuel, in proportion
+        error = ego_lambda * cal[lay.C_EGO_STOICH_AFR] / cal[lay.C_TARGET_AF] - 1.0
+        state[lay.S_EGO_INT] = _clamp(
+            state[lay.S_EGO_INT] + cal[lay.C_EGO_WB_KI_PER_S] * error * dt, -limit, limit)
+        offset = _clamp(state[lay.S_EGO_INT] + cal[lay.C_EGO_WB_KP] * error, -limit, limit)
+    elif ego_active:
         limit = cal[lay.C_EGO_INTEGRAL_LIMIT]
         sign = 1.0 if ego_v < cal[lay.C_EGO_SWITCH_V] else -1.0  # lean -> more fuel
         state[lay.S_EGO_INT] = _clamp(

@@ -34,13 +34,14 @@ I_MAF_G_S: Final = 2
 I_THROTTLE_DEG: Final = 3
 I_MAF_V: Final = 4
 I_EGO_V: Final = 5
-I_MANIFOLD_TEMP_DEGC: Final = 6
-I_COOLANT_TEMP_DEGC: Final = 7
-I_AMBIENT_TEMP_DEGC: Final = 8
-I_BARO_KPA: Final = 9
-I_ENGINE1_AGE_S: Final = 10
-I_ENGINE2_AGE_S: Final = 11
-N_IN: Final = 12
+I_EGO_LAMBDA: Final = 6  # the wideband EGO (C_EGO_WIDEBAND), lambda
+I_MANIFOLD_TEMP_DEGC: Final = 7
+I_COOLANT_TEMP_DEGC: Final = 8
+I_AMBIENT_TEMP_DEGC: Final = 9
+I_BARO_KPA: Final = 10
+I_ENGINE1_AGE_S: Final = 11
+I_ENGINE2_AGE_S: Final = 12
+N_IN: Final = 13
 
 # ---- outputs o: EcuOutputs in field order ---------------------------------------------------------
 O_PULSE_WIDTH_MS: Final = 0
@@ -118,7 +119,13 @@ C_EGO_V_RANGE: Final = 54
 C_MANIFOLD_TEMP_DEGC_RANGE: Final = 56
 C_COOLANT_TEMP_DEGC_RANGE: Final = 58
 C_DEFAULT_MANIFOLD_TEMP_DEGC: Final = 60
-N_CAL: Final = 61
+# the EGO trim on a wideband sensor (set by the node from the signal map: C_EGO_WIDEBAND)
+C_EGO_WIDEBAND: Final = 61  # 1.0: the trim reads I_EGO_LAMBDA (proportional error), 0.0: I_EGO_V
+C_EGO_STOICH_AFR: Final = 62
+C_EGO_WB_KP: Final = 63  # fuel fraction per unit of relative A/F error
+C_EGO_WB_KI_PER_S: Final = 64  # ... per second
+C_EGO_LAMBDA_RANGE: Final = 65  # plausible range, low and high
+N_CAL: Final = 67
 
 # ---- tables: one float64 array of breakpoints and values, located by an int64 offsets array ------
 T_VOLUMETRIC_EFFICIENCY: Final = 0  # 2-D on (speed_rpm, map_kpa)

@@ -8,6 +8,12 @@ frame layouts' :class:`~hil.can.scaled.ScaledCodec`. The map's sensor quantities
 :class:`~hil.ecu.signals.EcuOutputs` fields. The node keeps the latest value of every sensor
 signal and the time each frame arrived, runs :class:`~hil.ecu.controller.ReferenceEcu` on them,
 and encodes the commands into one preallocated :class:`can.Message`.
+
+The EGO input is whichever the map carries: ``ego_v`` (narrowband volts, the rich/lean trim) or
+a wideband ``ego_lambda`` / ``ego_afr`` (decoded into ``ego_lambda``, an AFR divided by the
+calibration's ``ego.stoich_afr``; the trim then works on the proportional error). A multiplexed
+sensor frame is decoded by its selector (:class:`~hil.can.scaled.PagedCodec`), and each page
+keeps its own arrival time: a quantity's age is that of the page that carries it.
 :meth:`EcuNode.run_realtime` is the ECU as its own process, stepping on its own clock or on the
 frame that carries the engine speed (:mod:`hil.ecu.triggers`).
 """
@@ -24,7 +30,7 @@ import numpy as np
 
 from hil.can.dbc import Dbc
 from hil.can.layout import FrameLayout
-from hil.can.scaled import base_payload
+from hil.can.scaled import PagedCodec, ScaledCodec, base_payload
 from hil.can.signal_map import COMMANDS, EGO_QUANTITIES, CanMap, resolve
 from hil.ecu import layout as lay
 from hil.ecu.calibration import EcuCalibration
@@ -59,11 +65,10 @@ class EcuNode:
         cmap = can_map if isinstance(can_map, CanMap) else resolve(can_map)
         self.map = cmap
         self.cal = cal
-        self.ecu = ReferenceEcu(cal)
-        for q in cmap.sensors:
-            if q in EGO_QUANTITIES and q != "ego_v":
-                raise DbcError(f"can.signal_map: sensors.{q}: the reference ECU reads a "
-                               "narrowband (switching) EGO voltage, ego_v")
+        ego = next((q for q in EGO_QUANTITIES if q in cmap.sensors), "ego_v")
+        #: the EGO quantity the map carries (``ego_v`` when none)
+        self.ego_quantity = ego
+        self.ecu = ReferenceEcu(cal, wideband_ego=ego != "ego_v")
         cf = cmap.command_frame
         if cf is None:
             raise DbcError("can.signal_map: no commands: the reference ECU has nothing to send")
@@ -72,28 +77,46 @@ class EcuNode:
             LOGGER.warning("ecu.period_s = %g s differs from the period of %s (%g ms)",
                            cal.period_s, cf.layout.name, cf.period_ns / 1e6)
         fields = EcuInputs._fields
-        #: per sensor frame: (layout, decoder into the inputs array, index into the arrivals)
-        self._sensor_frames = []
+        # the input each quantity decodes into, and the extra gain: an AFR becomes lambda
+        into = {"ego_afr": ("ego_lambda", 1.0 / cal.ego.stoich_afr),
+                "ego_lambda": ("ego_lambda", 1.0)}
+        #: per sensor frame: (layout, decoder into the inputs array, its first arrival slot);
+        #: a multiplexed frame has one arrival slot per page
+        self._sensor_frames: list[tuple[FrameLayout, ScaledCodec | PagedCodec, int]] = []
         fast: list[int] = []
         slow: list[int] = []
-        for i, mf in enumerate(cmap.sensor_frames):
-            names = [ms.signal.name for ms in mf.signals]
-            positions = [fields.index(ms.quantity) for ms in mf.signals]
-            gains = [(ms.gain, ms.bias) for ms in mf.signals]
-            self._sensor_frames.append((mf.layout, mf.layout.scaled(names, positions, gains)))
-            quantities = {ms.quantity for ms in mf.signals}
-            (fast if quantities & set(FAST_INPUTS) else slow).append(i)
-            if quantities & set(FAST_INPUTS) and quantities - set(FAST_INPUTS):
-                slow.append(i)  # a frame with both kinds ages both groups
+        slot = 0
+        trigger_slot = -1
+        for mf in cmap.sensor_frames:
+            first = slot
+            codecs: dict[int, ScaledCodec] = {}
+            for page in (mf.pages or (-1,)):
+                sigs = mf.page_signals(page) if mf.pages else mf.signals
+                names = [ms.signal.name for ms in sigs]
+                target = [into.get(ms.quantity, (ms.quantity, 1.0)) for ms in sigs]
+                positions = [fields.index(field) for field, _ in target]
+                gains = [(ms.gain * k, ms.bias * k) for ms, (_, k) in zip(sigs, target,
+                                                                          strict=True)]
+                codecs[page] = mf.layout.scaled(names, positions, gains)
+                quantities = {ms.quantity for ms in sigs}
+                if "speed_rpm" in quantities:
+                    trigger_slot = slot
+                if quantities & set(FAST_INPUTS):
+                    fast.append(slot)
+                if quantities - set(FAST_INPUTS):
+                    slow.append(slot)  # a frame (page) with both kinds ages both groups
+                slot += 1
+            decoder = PagedCodec(mf.layout, codecs) if mf.pages else codecs[-1]
+            self._sensor_frames.append((mf.layout, decoder, first))
         self._fast, self._slow = tuple(fast), tuple(slow)
         #: the one frame of each age group (the shipped map: HIL_Engine1, HIL_Engine2), -1 when
         #: a group has none or several (then :meth:`_ages` takes the oldest)
         self._fast1 = fast[0] if len(fast) == 1 else -1
         self._slow1 = slow[0] if len(slow) == 1 else -1
-        #: id -> (is extended, decoder, arrival index) of each sensor frame
+        #: id -> (is extended, decoder, first arrival slot) of each sensor frame
         self._rx = {
-            layout.frame_id: (layout.is_extended, codec, i)
-            for i, (layout, codec) in enumerate(self._sensor_frames)
+            layout.frame_id: (layout.is_extended, codec, first)
+            for layout, codec, first in self._sensor_frames
         }
         # HIL status is informative only (the ECU runs without it)
         self._status: FrameLayout | None = (cmap.status_frame.layout if cmap.status_frame
@@ -128,13 +151,15 @@ class EcuNode:
         #: the latest sensor values, in EcuInputs field order (``I_*``): the decoders write into
         #: it and the controller reads it as it is, so a step copies nothing
         self._latest = np.array(EcuInputs(), dtype=np.float64)
-        #: arrival time of the latest frame, per sensor frame (-inf: none yet)
-        self._arrival = [-math.inf] * len(self._sensor_frames)
+        #: arrival time of the latest frame, per arrival slot (a frame, or a page of a
+        #: multiplexed one; -inf: none yet)
+        self._arrival = [-math.inf] * slot
         engine = cmap.sensors.get("speed_rpm")
         trigger = engine.frame if engine is not None else (
             self._sensor_frames[0][0] if self._sensor_frames else None)
-        self._trigger_index = next(
-            (i for i, (layout, _) in enumerate(self._sensor_frames) if layout is trigger), -1)
+        if trigger_slot < 0 and self._sensor_frames:
+            trigger_slot = self._sensor_frames[0][2]
+        self._trigger_index = trigger_slot
         self._trigger_id = trigger.frame_id if trigger is not None else -1
         self._now_s = 0.0
         #: latest HIL status values by DBC signal name (TickCount, ...), empty before the first
@@ -166,8 +191,11 @@ class EcuNode:
         ident = msg.arbitration_id
         entry = self._rx.get(ident)
         if entry is not None and entry[0] == msg.is_extended_id:
-            if entry[1].decode_into(msg.data, self._latest):
-                self._arrival[entry[2]] = arrival_s
+            # True (a plain frame: its slot) or 1 + the page's position (multiplexed); 0/False:
+            # too short, or a page the DBC does not define
+            decoded = entry[1].decode_into(msg.data, self._latest)
+            if decoded:
+                self._arrival[entry[2] + decoded - 1] = arrival_s
                 self.counts["received"] += 1
             else:
                 self.counts["rejected"] += 1
@@ -266,5 +294,5 @@ class EcuNode:
     @property
     def listen_to(self) -> list[FrameLayout]:
         """The frames this node reads (sensor frames and the status frame)."""
-        frames = [layout for layout, _ in self._sensor_frames]
+        frames = [layout for layout, _, _ in self._sensor_frames]
         return frames + ([self._status] if self._status is not None else [])

@@ -85,6 +85,11 @@ def pack_calibration(cal: EcuCalibration) -> tuple[np.ndarray, np.ndarray, np.nd
         c[index] = lo
         c[index + 1] = hi
     c[lay.C_DEFAULT_MANIFOLD_TEMP_DEGC] = lim.default_manifold_temp_degc
+    c[lay.C_EGO_WIDEBAND] = 0.0  # the node sets it when its map carries a wideband EGO
+    c[lay.C_EGO_STOICH_AFR] = ego.stoich_afr
+    c[lay.C_EGO_WB_KP] = ego.wideband_kp
+    c[lay.C_EGO_WB_KI_PER_S] = ego.wideband_ki_per_s
+    c[lay.C_EGO_LAMBDA_RANGE], c[lay.C_EGO_LAMBDA_RANGE + 1] = lim.ego_lambda
 
     tables: list[float] = []
     offsets = np.full(lay.N_TABLES * lay.TB_STRIDE, -1, dtype=np.int64)

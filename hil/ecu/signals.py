@@ -17,7 +17,7 @@ FAULT_SPEED: Final = 1 << 2  # EngineSpeed outside ecu.inputs.speed_rpm
 FAULT_MAP: Final = 1 << 3  # ManifoldPressure outside ecu.inputs.map_kpa
 FAULT_MAF: Final = 1 << 4  # MassAirFlow outside ecu.inputs.maf_g_s
 FAULT_TPS: Final = 1 << 5  # ThrottlePosition outside ecu.inputs.throttle_deg
-FAULT_EGO: Final = 1 << 6  # EgoVoltage outside ecu.inputs.ego_v
+FAULT_EGO: Final = 1 << 6  # the EGO outside ecu.inputs.ego_v (narrowband) or .ego_lambda (wideband)
 FAULT_MAT: Final = 1 << 7  # ManifoldTemp outside ecu.inputs.manifold_temp_degc
 FAULT_ECT: Final = 1 << 8  # CoolantTemp outside ecu.inputs.coolant_temp_degc
 
@@ -42,6 +42,9 @@ def fault_names(faults: int) -> list[str]:
 class EcuInputs(NamedTuple):
     """Sensor values as the ECU sees them on CAN, in engineering units.
 
+    The EGO is ``ego_v`` (narrowband volts) or ``ego_lambda`` (wideband), whichever the signal
+    map carries; an AFR signal arrives as lambda (divided by ``ecu.ego.stoich_afr``).
+
     ``engine1_age_s`` / ``engine2_age_s`` are the ages of the latest HIL_Engine1 / HIL_Engine2
     frame (``inf`` before the first one); the controller treats a frame older than
     ``ecu.inputs.timeout_s`` as stale.
@@ -53,6 +56,7 @@ class EcuInputs(NamedTuple):
     throttle_deg: float = 0.0
     maf_v: float = 1.0
     ego_v: float = 0.45
+    ego_lambda: float = 1.0  # a wideband EGO (the map's ego_lambda, or ego_afr / stoich_afr)
     manifold_temp_degc: float = 27.0
     coolant_temp_degc: float = 90.0
     ambient_temp_degc: float = 25.0

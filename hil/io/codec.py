@@ -9,6 +9,13 @@ signal's range) and the alive counter with the frame's segment table
 (:func:`hil.can.layout_kernel.pack`) straight into the preallocated message's data; decoding a
 command frame is one :class:`hil.can.scaled.ScaledCodec` call. The comparison with cantools'
 bytes lives in the tests, not in the 0.5 ms tick (docs/realtime.md section 4, Encoding).
+
+A **multiplexed** sensor frame has one segment table per page (the selector a constant in each);
+each encode sends the current page and moves on to the next, so the pages go out one per period,
+round-robin in ascending selector order (docs/can.md, *Multiplexed sensor frames*). The EGO goes
+out as the map says: the narrowband ADC count (``ego_v``) or the wideband sensor's raw value
+(``ego_lambda`` / ``ego_afr``, :data:`hil.io.sensor_kernel.C_EGO_WB`), whose factor and offset the
+sensor model quantises to (:attr:`Codec.ego`).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hil.can.dbc import Dbc
-from hil.can.layout import FrameLayout
+from hil.can.layout import FrameLayout, SignalLayout
 from hil.can.layout_kernel import N_COLS, pack
 from hil.can.resolution import check_resolution
 from hil.can.scaled import ScaledCodec
@@ -32,6 +39,7 @@ from hil.engine import layout as elay
 from hil.errors import DbcError, DecodeError, EncodeError
 from hil.io import sensor_kernel as sk
 from hil.io.actuators import Commands
+from hil.io.open_loop import open_loop_listing
 from hil.io.scaling import expected_scaling
 
 #: the raw value (index C_* of :mod:`hil.io.sensor_kernel`) of each sensor quantity of the map
@@ -42,6 +50,8 @@ QUANTITY_COUNTS: Final[dict[str, int]] = {
     "maf_v": sk.C_MAF_V,
     "throttle_deg": sk.C_TPS,
     "ego_v": sk.C_EGO,
+    "ego_lambda": sk.C_EGO_WB,
+    "ego_afr": sk.C_EGO_WB,
     "manifold_temp_degc": sk.C_TMAN,
     "coolant_temp_degc": sk.C_TCOOL,
     "ambient_temp_degc": sk.C_TAMB,
@@ -76,6 +86,14 @@ class TxFrame:
     payload: npt.NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, np.uint8))
     #: the DBC signal of each entry of :attr:`signals`
     dbc_signals: tuple[str, ...] = ()
+    #: a multiplexed frame: the selector value and segment table of each page, in the order
+    #: they are sent; empty for a plain frame (then :attr:`table` is the only one)
+    page_values: tuple[int, ...] = ()
+    page_tables: tuple[npt.NDArray[np.int64], ...] = ()
+    #: the raw-value indices (C_*) each page carries (one entry, every signal, for a plain frame)
+    page_counts: tuple[tuple[int, ...], ...] = ()
+    #: the position in :attr:`page_values` of the page the next encode sends
+    page: int = 0
 
 
 @dataclass
@@ -101,18 +119,41 @@ def _tx_frame(mf: MappedFrame, sources: Mapping[str, int]) -> TxFrame:
     layout = mf.layout
     msg = layout.new_message()
     counter = mf.counter
-    table = layout.table(sources, counter=counter.name if counter else None)
+    counter_name = counter.name if counter else None
+    table = layout.table(sources, counter=counter_name)
     signals = tuple(
         (sk.SIGNAL_NAMES[sources[ms.signal.name]], sources[ms.signal.name], ms.signal.raw_max)
         for ms in mf.signals if ms.signal.name in sources
     )
+    page_counts: tuple[tuple[int, ...], ...] = (tuple(sources.values()),)
+    page_tables: tuple[npt.NDArray[np.int64], ...] = ()
+    if mf.pages:
+        assert layout.selector is not None
+        by_page = [{ms.signal.name: sources[ms.signal.name] for ms in mf.page_signals(p)
+                    if ms.signal.name in sources} for p in mf.pages]
+        page_tables = tuple(
+            layout.table(src, counter=counter_name, constants={layout.selector.name: p})
+            for p, src in zip(mf.pages, by_page, strict=True))
+        page_counts = tuple(tuple(src.values()) for src in by_page)
+        table = page_tables[0]
     return TxFrame(
         name=layout.name, frame_id=layout.frame_id, period_ns=mf.period_ns, message=msg,
         dbc=layout, signals=signals, counter=counter.name if counter else None,
         counter_modulus=counter.raw_max + 1 if counter else 16, table=table,
         payload=np.frombuffer(msg.data, dtype=np.uint8),
         dbc_signals=tuple(ms.signal.name for ms in mf.signals if ms.signal.name in sources),
+        page_values=mf.pages, page_tables=page_tables, page_counts=page_counts,
     )
+
+
+def _raw_range(sig: SignalLayout) -> tuple[int, int]:
+    """The raw values of a signal's DBC range ``[minimum|maximum]`` within its bits: a wideband
+    sensor reports within its measuring range (free air reads as the maximum)."""
+    up = sig.scale > 0  # the DBC minimum is the smallest raw value
+    lo = (sig.raw_min if up else sig.raw_max) if sig.minimum is None else sig.to_raw(sig.minimum)
+    hi = (sig.raw_max if up else sig.raw_min) if sig.maximum is None else sig.to_raw(sig.maximum)
+    lo, hi = min(lo, hi), max(lo, hi)
+    return max(lo, sig.raw_min), min(hi, sig.raw_max)
 
 
 #: the plant inputs (``hil.engine.layout`` U_*) each command sets: for a command the signal map
@@ -172,7 +213,19 @@ class Codec:
         for q in cmap.sensors:
             if q not in QUANTITY_COUNTS:
                 raise DbcError(f"can.signal_map: sensors.{q}: the sensor models produce no raw "
-                               "value for it (the EGO travels as its narrowband voltage ego_v)")
+                               "value for it")
+        #: the EGO the frames carry: ``(quantity, factor, offset, (raw_min, raw_max))`` in the
+        #: quantity's unit (V, lambda or AFR); ``("ego_v", ...)`` when the map carries none
+        self.ego: tuple[str, float, float, tuple[int, int]] = ("ego_v", 1.0, 0.0, (0, 0))
+        for q in ("ego_lambda", "ego_afr"):
+            ms = cmap.sensors.get(q)
+            if ms is None:
+                continue
+            if ms.signal.is_float:
+                raise DbcError(f'{cmap.dbc.path}: signal "{ms.signal.name}" of message '
+                               f"{ms.frame.label} is an IEEE float: sensors.{q} needs an integer "
+                               "signal (the sensor frames are packed from raw integers)")
+            self.ego = (q, ms.factor, ms.offset, _raw_range(ms.signal))
         self.map = cmap
         self.db = cmap.dbc
         #: the frames carrying sensor signals, in DBC order, then (rest bus) the HIL node's
@@ -198,6 +251,9 @@ class Codec:
                                          *([self.status_frame] if self.status_frame else [])]
         #: the commands the map does not carry: they hold their open-loop values
         self.open_loop_commands: tuple[str, ...] = cmap.open_loop_commands
+        #: those commands with their open-loop values and the sensors not sent, for the reports
+        #: (:func:`hil.io.open_loop.open_loop_listing`)
+        self.map_listing: dict[str, Any] = open_loop_listing(tree, cmap)
         #: the plant inputs of those commands: the data path takes them from the open-loop
         #: inputs (``ActuatorModel.apply_open_loop``) after applying a command
         self.open_loop_u_slots: npt.NDArray[np.int64] = np.array(
@@ -239,13 +295,17 @@ class Codec:
         of :mod:`hil.io.sensor_kernel`, as :meth:`SensorModel.sample` fills it).
 
         Raw values beyond a signal's range saturate at its limits; the frame's alive counter
-        advances by one. Returns the frame's preallocated message, updated in place. Never
+        advances by one; a multiplexed frame sends its current page (:attr:`TxFrame.page`) and
+        moves on to the next. Returns the frame's preallocated message, updated in place. Never
         raises for int64 counts: the packing table was checked against the DBC when the codec
         was built.
         """
         frame = self.sensor_frames[index]
         pack(counts, frame.table, frame.counter_value, frame.payload)
         frame.counter_value = (frame.counter_value + 1) % frame.counter_modulus
+        if frame.page_tables:  # multiplexed: the next encode sends the next page
+            frame.page = (frame.page + 1) % len(frame.page_tables)
+            frame.table = frame.page_tables[frame.page]
         return frame.message
 
     def encode_status(

@@ -61,6 +61,7 @@ SENSORS: dict[str, Any] = {
         "v_rich_v": VOLT,
         "slope_per_lambda": Num(0.0, 10000.0, lo_open=True),
         "adc_bits": BITS,
+        "wideband_tau_s": TAU,  # a wideband sensor's own lag, when the map sends lambda/AFR
     },
     "temperature": {  # manifold, coolant and ambient temperature: digital, lsb and offset as in the DBC
         "tau_s": TAU,

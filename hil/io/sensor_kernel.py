@@ -10,6 +10,8 @@ QuantEcon way):
 - :func:`adc_counts` turns the voltages into ADC codes ``round(v/q + n)``, ``q = vref/(2^bits-1)``,
   ``n ~ U(-1/2, 1/2)`` LSB, and the digital signals into their raw CAN values.
 
+The EGO models (narrowband characteristic, wideband raw value) are in :mod:`hil.io.ego_kernel`.
+
 The lags use the exact discretisation of ``dx/dt = (u - x)/tau`` for a held input,
 ``x += (u - x)(1 - exp(-dt/tau))``: stable for any step and equal to the analytic step response at
 the sample instants, so results do not depend on the plant's step size.
@@ -34,6 +36,7 @@ from hil.engine.layout import (
     Y_THROTTLE_DEG,
     Y_TMAN_K,
 )
+from hil.io.ego_kernel import ego_static_v, wideband_raw
 
 # ---- sensor state ss (float64[::1], length N_S) ------------------------------------------------
 S_MAP_KPA: Final = 0  # lagged manifold pressure seen by the MAP sensor
@@ -53,7 +56,8 @@ S_MAP_V: Final = 13  # analog voltages at the ADC inputs
 S_BARO_V: Final = 14
 S_MAF_V: Final = 15
 S_TPS_V: Final = 16
-N_S: Final = 17
+S_EGO_WB_LAMBDA: Final = 17  # lambda measured by a wideband sensor (its own lag after mixing)
+N_S: Final = 18
 
 # ---- raw CAN values (int64[::1], length N_C), one per DBC sensor signal --------------------------
 C_MAP: Final = 0
@@ -66,7 +70,8 @@ C_SPEED: Final = 6
 C_TMAN: Final = 7
 C_TCOOL: Final = 8
 C_TAMB: Final = 9
-N_C: Final = 10
+C_EGO_WB: Final = 10  # the wideband EGO: raw = round((lambda * gain - offset) / factor) of its signal
+N_C: Final = 11
 
 #: DBC signal name of each raw value, index C_*
 SIGNAL_NAMES: Final = (
@@ -80,6 +85,7 @@ SIGNAL_NAMES: Final = (
     "ManifoldTemp",
     "CoolantTemp",
     "AmbientTemp",
+    "EgoWideband",
 )
 
 #: the measured values the log keeps (as the ECU decodes them), index M_*
@@ -87,12 +93,16 @@ M_MAP_KPA: Final = 0  # ManifoldPressure
 M_MAF_G_S: Final = 1  # MassAirFlow
 M_SPEED_RPM: Final = 2  # EngineSpeed
 M_TPS_DEG: Final = 3  # ThrottlePosition
-M_EGO_V: Final = 4  # EgoVoltage
+M_EGO_V: Final = 4  # the EGO as sent: EgoVoltage V, or the wideband lambda or AFR
+M_EGO: Final = M_EGO_V
 N_M: Final = 5
 #: the DBC signal of each measured value, index M_*
 MEASURED_SIGNALS: Final = (
     "ManifoldPressure", "MassAirFlow", "EngineSpeed", "ThrottlePosition", "EgoVoltage"
 )
+#: the measured value (M_*) of each raw value (C_*) that has one
+MEASURED_OF_COUNT: Final = {C_MAP: M_MAP_KPA, C_MAF: M_MAF_G_S, C_SPEED: M_SPEED_RPM,
+                            C_TPS: M_TPS_DEG, C_EGO: M_EGO, C_EGO_WB: M_EGO}
 
 #: ADC channels: the noise vector has one entry per channel, in this order (N_ADC entries)
 A_MAP: Final = 0
@@ -108,7 +118,6 @@ I64Array = npt.NDArray[np.int64]
 _RAD_S_TO_RPM: Final = 30.0 / math.pi
 _RAD_TO_DEG: Final = 180.0 / math.pi
 _ZERO_C_K: Final = 273.15
-_EXP_MAX: Final = 700.0  # exp(700) ~ 1e304: the EGO characteristic saturates without overflow
 
 
 class SensorParams(NamedTuple):
@@ -155,9 +164,17 @@ class SensorParams(NamedTuple):
     max_maf: float
     max_tps: float
     max_ego: float
+    # the wideband EGO (set from the signal map by SensorModel.configure_ego; off by default)
+    ego_wb_on: float  # 1.0: the map sends a wideband lambda/AFR (the lag is stepped)
+    ego_wb_tau_s: float  # sensors.ego.wideband_tau_s
+    ego_wb_gain: float  # 1 for lambda, engine.af_stoich for AFR
+    ego_wb_lsb: float  # the signal's factor in the quantity's unit (lambda or AFR)
+    ego_wb_offset: float  # the signal's offset in the quantity's unit
+    ego_wb_raw_min: float  # the signal's raw range (saturation)
+    ego_wb_raw_max: float
 
 
-N_PARAMS: Final = 41
+N_PARAMS: Final = 48
 assert len(SensorParams._fields) == N_PARAMS
 
 @njit(cache=True)
@@ -166,14 +183,6 @@ def _lag_gain(dt_s: float, tau_s: float) -> float:
     if tau_s <= 0.0:
         return 1.0
     return 1.0 - math.exp(-dt_s / tau_s)
-
-
-@njit(cache=True)
-def ego_static_v(lam: float, v_lean: float, v_rich: float, slope: float) -> float:
-    """The switching EGO characteristic: v_rich well below lambda 1, v_lean well above it."""
-    arg = slope * (lam - 1.0)
-    arg = min(max(arg, -_EXP_MAX), _EXP_MAX)
-    return v_lean + (v_rich - v_lean) / (1.0 + math.exp(arg))
 
 
 @njit(cache=True)
@@ -246,6 +255,9 @@ def sensor_step(ss: F64Array, sp: SensorParams, y: F64Array, dt_s: float) -> Non
     else:
         a = _lag_gain(dt_s, sp.ego_tau_rich_to_lean_s)
     ss[S_EGO_V] += a * (v_static - ss[S_EGO_V])
+    if sp.ego_wb_on != 0.0:  # the wideband cell sees the same mixed exhaust, with its own lag
+        a = _lag_gain(dt_s, sp.ego_wb_tau_s)
+        ss[S_EGO_WB_LAMBDA] += a * (ss[S_EGO_LAMBDA] - ss[S_EGO_WB_LAMBDA])
 
     _measure_speed(ss, sp, y[Y_SPEED_RAD_S], dt_s)
 
@@ -271,6 +283,7 @@ def sensor_reset(ss: F64Array, sp: SensorParams, y: F64Array) -> None:
     lam = y[Y_AF_EXH] / sp.af_stoich
     ss[S_EGO_LAMBDA] = lam
     ss[S_EGO_V] = ego_static_v(lam, sp.ego_v_lean_v, sp.ego_v_rich_v, sp.ego_slope)
+    ss[S_EGO_WB_LAMBDA] = lam
     rpm = max(y[Y_SPEED_RAD_S], 0.0) * _RAD_S_TO_RPM
     ss[S_SPEED_RPM] = rpm
     # a firing event at t = 0: the first measured period starts now
@@ -321,6 +334,9 @@ def adc_counts(
     counts[C_TMAN] = _digital(ss[S_TMAN_K] - off_k, sp.temp_lsb_k)
     counts[C_TCOOL] = _digital(ss[S_TCOOL_K] - off_k, sp.temp_lsb_k)
     counts[C_TAMB] = _digital(ss[S_TAMB_K] - off_k, sp.temp_lsb_k)
+    counts[C_EGO_WB] = wideband_raw(ss[S_EGO_WB_LAMBDA] * sp.ego_wb_gain, sp.ego_wb_lsb,
+                                    sp.ego_wb_offset, sp.ego_wb_raw_min,
+                                    sp.ego_wb_raw_max) if sp.ego_wb_on != 0.0 else 0
 
 
 # ---- packed entry points: the parameters as one float64 array ----------------------------------
@@ -335,7 +351,8 @@ def params_from_array(a: F64Array) -> SensorParams:
         a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12],
         a[13], a[14], a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22], a[23],
         a[24], a[25], a[26], a[27], a[28], a[29], a[30], a[31], a[32], a[33], a[34],
-        a[35], a[36], a[37], a[38], a[39], a[40]
+        a[35], a[36], a[37], a[38], a[39], a[40], a[41], a[42], a[43], a[44], a[45], a[46],
+        a[47]
     )
 
 
@@ -354,14 +371,18 @@ def sensor_reset_packed(ss: F64Array, sp_a: F64Array, y: F64Array) -> None:
 @njit(cache=True)
 def measured_values(counts: I64Array, sp: SensorParams, out: F64Array) -> None:
     """The raw values as the ECU decodes them (DBC factor and offset), index M_*: MAP kPa, MAF g/s,
-    speed rpm, TPS deg, EGO V. The same float operations as :meth:`SensorModel.values`."""
+    speed rpm, TPS deg, and the EGO as sent (V, or the wideband lambda/AFR). The same float
+    operations as :meth:`SensorModel.values`."""
     out[M_MAP_KPA] = sp.map_p_lo_kpa + (counts[C_MAP] * sp.q_map_v - sp.map_v_lo_v) / sp.map_v_per_kpa
     out[M_MAF_G_S] = counts[C_MAF] * sp.maf_lsb_g_s
     out[M_SPEED_RPM] = counts[C_SPEED] * sp.speed_lsb_rpm
     out[M_TPS_DEG] = (
         sp.tps_angle_lo_deg + (counts[C_TPS] * sp.q_tps_v - sp.tps_v_lo_v) / sp.tps_v_per_deg
     )
-    out[M_EGO_V] = counts[C_EGO] * sp.q_ego_v
+    if sp.ego_wb_on != 0.0:
+        out[M_EGO] = counts[C_EGO_WB] * sp.ego_wb_lsb + sp.ego_wb_offset
+    else:
+        out[M_EGO] = counts[C_EGO] * sp.q_ego_v
 
 
 @njit(cache=True)

@@ -6,6 +6,11 @@ sends a sensor frame (raw counts, with the seeded noise), encodes each due frame
 codec, and keeps the ``meas_*`` log columns: what the ECU will decode from the frames sent, so a
 log shows the quantised values next to the true ones. The status frame (tick count, overruns,
 fail-safe, stall, rejections) is encoded from a callback of the caller's state.
+
+The EGO column says what was sent: ``meas_ego_v`` for the narrowband voltage, ``meas_ego_lambda``
+or ``meas_ego_afr`` when the map sends a wideband EGO (:attr:`SensorOutput.meas_columns`); the
+wideband sensor's state is the log column ``sens_ego_wb_lambda``, logged only then
+(:attr:`SensorOutput.sensor_columns`). A multiplexed frame updates the columns of the page it sent.
 """
 
 from __future__ import annotations
@@ -40,10 +45,15 @@ SENSOR_COLUMNS: Final = (
     "sens_baro_v",
     "sens_maf_v",
     "sens_tps_v",
+    "sens_ego_wb_lambda",
 )
 assert len(SENSOR_COLUMNS) == sk.N_S and SENSOR_COLUMNS[sk.S_EGO_V] == "ego_v"
+assert SENSOR_COLUMNS[sk.S_EGO_WB_LAMBDA] == "sens_ego_wb_lambda"
+#: the sensor-state columns a narrowband run logs (the wideband state is left out)
+NARROWBAND_SENSOR_COLUMNS: Final = tuple(c for c in SENSOR_COLUMNS if c != "sens_ego_wb_lambda")
 
-#: the measured values as the ECU decodes them, one per ``hil.io.sensor_kernel.M_*`` index
+#: the measured values as the ECU decodes them, one per ``hil.io.sensor_kernel.M_*`` index (the
+#: EGO column of a narrowband map; see :attr:`SensorOutput.meas_columns`)
 MEAS_COLUMNS: Final = ("meas_map_kpa", "meas_maf_g_s", "meas_speed_rpm", "meas_tps_deg", "meas_ego_v")
 assert len(MEAS_COLUMNS) == sk.N_M
 
@@ -68,13 +78,22 @@ class SensorOutput:
         self.columns = columns
         self._status = status
         self.transmitter = SensorTransmitter(codec)
+        quantity, factor, offset, raw_range = codec.ego
+        sensors.configure_ego(quantity, factor, offset, raw_range)
+        wideband = quantity != "ego_v"
+        #: the ``meas_*`` column names, M_* order: the EGO column names what the map sends
+        self.meas_columns: tuple[str, ...] = (*MEAS_COLUMNS[:-1], f"meas_{quantity}")
+        #: the sensor-state columns of the log (the wideband sensor's only when it is sent)
+        self.sensor_columns: tuple[str, ...] = (SENSOR_COLUMNS if wideband
+                                                else NARROWBAND_SENSOR_COLUMNS)
         self._counts = np.zeros(sk.N_C, dtype=np.int64)
         self._msgs: list[can.Message] = []
         self._n_sensor = len(codec.sensor_frames)
-        #: (meas column, M_* index) of the measured values each sensor frame carries
-        self._frame_meas: list[tuple[tuple[int, int], ...]] = [
-            tuple((sk.MEASURED_SIGNALS.index(name), sk.MEASURED_SIGNALS.index(name))
-                  for name, _, _ in f.signals if name in sk.MEASURED_SIGNALS)
+        #: per sensor frame and page: the M_* indices of the measured values it carries (the
+        #: meas column of each is the same index)
+        self._frame_meas: list[tuple[tuple[int, ...], ...]] = [
+            tuple(tuple(sk.MEASURED_OF_COUNT[c] for c in counts if c in sk.MEASURED_OF_COUNT)
+                  for counts in f.page_counts)
             for f in codec.sensor_frames
         ]
         #: the sensor state at a step inside a fused run (filled by the fused loop, lockstep)
@@ -108,8 +127,8 @@ class SensorOutput:
                     self.sensors.sample(self._counts, self.snap if snapshot else None)
                     sampled = True
                 measured, cols = self.sensors.measured, self.columns
-                for slot, m in self._frame_meas[i]:
-                    cols[slot] = measured[m]
+                for m in self._frame_meas[i][self.codec.sensor_frames[i].page]:
+                    cols[m] = measured[m]
                 out.append(self.codec.encode_sensor_frame(i, self._counts))
             else:
                 fail_safe, stalled, rejected = self._status()
@@ -127,4 +146,5 @@ class SensorOutput:
         return sent
 
 
-__all__ = ["MEAS_COLUMNS", "SENSOR_COLUMNS", "SensorOutput", "StatusSource"]
+__all__ = ["MEAS_COLUMNS", "NARROWBAND_SENSOR_COLUMNS", "SENSOR_COLUMNS", "SensorOutput",
+           "StatusSource"]

@@ -103,6 +103,13 @@ def build_params(tree: Mapping[str, Any]) -> SensorParams:
         max_maf=float(2 ** f["adc_bits"] - 1),
         max_tps=float(2 ** t["adc_bits"] - 1),
         max_ego=float(2 ** e["adc_bits"] - 1),
+        ego_wb_on=0.0,
+        ego_wb_tau_s=float(e["wideband_tau_s"]),
+        ego_wb_gain=1.0,
+        ego_wb_lsb=1.0,
+        ego_wb_offset=0.0,
+        ego_wb_raw_min=0.0,
+        ego_wb_raw_max=0.0,
     )
 
 
@@ -127,6 +134,9 @@ class SensorModel:
             for name, (_, section) in ADC_SIGNALS.items()
         }
         self.vref_v = float(tree["sensors"]["adc"]["vref_v"])
+        self.af_stoich = float(tree["engine"]["af_stoich"])
+        #: the EGO quantity the frames carry (``meas_<quantity>`` in the log); see configure_ego
+        self.ego_quantity = "ego_v"
         self.noise_on = bool(tree["sensors"]["adc"]["noise"])
         self._rng = np.random.default_rng(seed)
         self._noise = np.zeros(sk.N_ADC)
@@ -137,6 +147,33 @@ class SensorModel:
         self._counts = np.zeros(sk.N_C, dtype=np.int64)
         #: the last sample as the ECU decodes it, index M_* of :mod:`hil.io.sensor_kernel`
         self.measured: npt.NDArray[np.float64] = np.full(sk.N_M, np.nan)
+
+    def configure_ego(self, quantity: str, factor: float = 1.0, offset: float = 0.0,
+                      raw_range: tuple[int, int] = (0, 0)) -> None:
+        """Say which EGO the signal map sends: ``ego_v`` (the narrowband voltage through the ADC,
+        the default) or the wideband ``ego_lambda`` / ``ego_afr`` on a signal of ``factor`` and
+        ``offset`` (in lambda or AFR) and raw range ``raw_range``. AFR is lambda times
+        ``engine.af_stoich``, the model's fuel. Call before :meth:`reset`; the parameters are
+        updated in place (a fused loop holding :attr:`params_array` sees them).
+
+        :raises ConfigError: for another quantity or a factor that is not positive and finite.
+        """
+        if quantity == "ego_v":
+            self.params = self.params._replace(ego_wb_on=0.0)
+        elif quantity in ("ego_lambda", "ego_afr"):
+            if not (np.isfinite(factor) and factor != 0.0 and np.isfinite(offset)):
+                raise ConfigError(f"sensors.{quantity}: the wideband signal's factor {factor!r} "
+                                  f"and offset {offset!r} must be finite and the factor non-zero")
+            self.params = self.params._replace(
+                ego_wb_on=1.0, ego_wb_gain=1.0 if quantity == "ego_lambda" else self.af_stoich,
+                ego_wb_lsb=float(factor), ego_wb_offset=float(offset),
+                ego_wb_raw_min=float(raw_range[0]), ego_wb_raw_max=float(raw_range[1]))
+        else:
+            raise ConfigError(f"sensors: {quantity!r} is no EGO quantity (ego_v, ego_lambda, "
+                              "ego_afr)")
+        #: the EGO quantity the frames carry (``meas_<quantity>`` in the log)
+        self.ego_quantity = quantity
+        self.params_array[:] = np.array(self.params, dtype=np.float64)
 
     def reset(self, y: npt.NDArray[np.float64]) -> None:
         """Put every lag at the steady value of the plant outputs ``y`` (float64[N_Y])."""
@@ -176,7 +213,8 @@ class SensorModel:
     def values(self) -> dict[str, float]:
         """The last sample in engineering units, as the ECU decodes it, plus the analog EGO voltage.
 
-        Keys: the DBC signal names (kPa, g/s, rpm, deg, V, degC) and ``ego_v`` (the EGO voltage
+        Keys: the DBC signal names (kPa, g/s, rpm, deg, V, degC), ``EgoWideband`` (the wideband
+        EGO in lambda or AFR, when :meth:`configure_ego` chose one) and ``ego_v`` (the EGO voltage
         before the ADC, for the signal log).
         """
         p, c = self.params, self._counts.tolist()  # python ints: the values are plain floats
@@ -195,13 +233,14 @@ class SensorModel:
             "ManifoldTemp": temp + c[sk.C_TMAN] * p.temp_lsb_k,
             "CoolantTemp": temp + c[sk.C_TCOOL] * p.temp_lsb_k,
             "AmbientTemp": temp + c[sk.C_TAMB] * p.temp_lsb_k,
+            "EgoWideband": c[sk.C_EGO_WB] * p.ego_wb_lsb + p.ego_wb_offset,
             "ego_v": float(self.state[sk.S_EGO_V]),
         }
 
     def measured_into(self, out: npt.NDArray[np.float64], slots: Sequence[int]) -> None:
         """The last sample as the ECU decodes it, without building a dict (the per-tick path):
         ``out[slots[0..4]]`` = ManifoldPressure kPa, MassAirFlow g/s, EngineSpeed rpm,
-        ThrottlePosition deg, EgoVoltage V (the same numbers as :meth:`values`)."""
+        ThrottlePosition deg, and the EGO as sent (EgoVoltage V, or the wideband lambda/AFR)."""
         m = self.measured
         for i, slot in enumerate(slots):
             out[slot] = m[i]

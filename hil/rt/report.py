@@ -2,7 +2,9 @@
 summary, and the wake-up latency / TET histogram plot. These back ``hil report FILE``.
 
 Top-level keys: ``run``, ``counters``, ``metrics_us``, ``load``, ``histograms``, ``worst_ticks``,
-``startup``, ``can`` (filled by the caller) and ``events``. Metric names are cyclictest's
+``startup``, ``can`` (filled by the caller; the target's has ``can.signal_map``: the commands
+that come from the open-loop configuration, with their values, and the sensors the map does not
+send, see :func:`hil.io.open_loop.open_loop_listing`) and ``events``. Metric names are cyclictest's
 (wake-up latency) and Simulink Real-Time's (TET). No value is ever NaN, infinite or null: a
 figure that cannot be computed (no tick in its window) is left out, and its section says why
 under ``absent``. So the file is strict JSON and every formatter can take each figure present
@@ -281,6 +283,9 @@ def render_summary(report: Mapping[str, Any]) -> str:
     )
     for reason in run.get("invalid_reasons", ()):
         lines.append(f"  not valid: {reason}")
+    # the signal map's open-loop commands and unsent sensors (the target's report)
+    lines.extend(f"can: {line}" for line in
+                 report.get("can", {}).get("signal_map", {}).get("summary", ()))
     refused = run.get("privileges", {}).get("refused", {})
     if refused:
         lines.append("refused: " + "; ".join(f"{k}: {v}" for k, v in refused.items()))

@@ -263,7 +263,8 @@ class DataPath:
     # ---- results ------------------------------------------------------------------------------
     def columns(self) -> tuple[str, ...]:
         """Column names of :attr:`rec`, in storage order."""
-        return (*lay.Y_NAMES, *SENSOR_COLUMNS, *EXTRA_COLUMNS)
+        # the EGO's meas column is named by what the map sends (meas_ego_v, _lambda, _afr)
+        return (*lay.Y_NAMES, *SENSOR_COLUMNS, *self.output.meas_columns, *CMD_COLUMNS)
 
     def result(self, info: dict[str, Any]) -> SimResult:
         """The recorded rows as a :class:`SimResult` with the log's column order.
@@ -271,7 +272,8 @@ class DataPath:
         :param info: the run's figures (mode, dt, wall time, ...).
         """
         stored = self.columns()
-        order = log_columns((*SENSOR_COLUMNS, *EXTRA_COLUMNS))
+        order = log_columns((*self.output.sensor_columns, *self.output.meas_columns,
+                             *CMD_COLUMNS))
         index = [stored.index(name) for name in order]
         data = np.ascontiguousarray(self.rec[: self.rec_row][:, index])
         events = [str(e["text"]) for e in self.events]
@@ -279,5 +281,8 @@ class DataPath:
                          event_records=[dict(e) for e in self.events])
 
     def can_counters(self) -> dict[str, Any]:
-        """Per-frame CAN counts for the report: sent/skipped/errors and received/rejected."""
-        return {"tx": self.transmitter.counters, **self.commands.counters()}
+        """Per-frame CAN counts for the report: sent/skipped/errors and received/rejected, and
+        ``signal_map``: the commands from the open-loop configuration (with their values) and
+        the sensors not sent (:func:`hil.io.open_loop.open_loop_listing`)."""
+        return {"tx": self.transmitter.counters, **self.commands.counters(),
+                "signal_map": self.codec.map_listing}

@@ -94,6 +94,8 @@ def simulate(
         "dbc": str(dp.codec.db.path),
         "open_loop_commands": list(dp.codec.open_loop_commands),
         "unsent_sensors": list(dp.codec.map.unsent_sensors),
+        # the same with the open-loop values, for the summary (lockstep runs: with an ECU)
+        "signal_map": dp.codec.map_listing if ecu is not None else {},
     }
     return dp.result(info)
 

@@ -89,6 +89,8 @@ class SimResult:
                 f"port A/F: {finite_af.min():.1f} (rich) to {finite_af.max():.1f} (lean); "
                 f"misfire {misfire_ms:.1f} ms"
             )
+        # what the signal map leaves to the open-loop configuration (lockstep runs)
+        lines.extend(f"can: {line}" for line in self.info.get("signal_map", {}).get("summary", ()))
         lines.extend(self.events)
         return "\n".join(lines)
 

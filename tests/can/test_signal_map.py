@@ -56,7 +56,8 @@ def test_the_example_map(ems: Dbc) -> None:
     assert cmap.sensors["maf_g_s"].factor == pytest.approx(0.01)  # kg/h -> g/s
     assert cmap.commands["pulse_width_ms"].factor == pytest.approx(1e-3)  # us -> ms
     assert (cmap.hil_node, cmap.ecu_node) == ("TestRig", "EMS")
-    assert resolve(ems, ems_map(), rest_bus=True).rest_frames[0].layout.name == "RigInfo"
+    rest = resolve(ems, ems_map(), rest_bus=True).rest_frames
+    assert [(f.layout.name, f.pages) for f in rest] == [("EngSensors3", (0, 1, 2)), ("RigInfo", ())]
 
 
 def test_a_subset_map(dbc: Dbc) -> None:
@@ -69,6 +70,12 @@ def test_a_subset_map(dbc: Dbc) -> None:
                                "sensors not sent: maf_v")
 
 
+def error_of(dbc: Dbc, smap: dict[str, Any], where: str = "can.signal_map") -> str:
+    with pytest.raises(DbcError) as err:
+        resolve(dbc, smap, where=where)
+    return str(err.value)
+
+
 def test_the_ego_travels_as_the_map_says(ems: Dbc) -> None:
     smap = ems_map()
     del smap["sensors"]["ego_v"]
@@ -76,14 +83,45 @@ def test_the_ego_travels_as_the_map_says(ems: Dbc) -> None:
     cmap = resolve(ems, smap)
     assert cmap.sensors["ego_lambda"].unit == "lambda" and "ego_v" not in cmap.unsent_sensors
     smap["sensors"]["ego_v"] = "EngSensors2.OilPress"
-    with pytest.raises(DbcError, match="one EGO quantity at most, got ego_v, ego_lambda"):
-        resolve(ems, smap)
+    assert error_of(ems, smap) == (
+        "can.signal_map: sensors: one EGO quantity at most (the narrowband voltage ego_v, or the "
+        "wideband ego_lambda or ego_afr), got ego_v, ego_lambda")
+    del smap["sensors"]["ego_v"]
+    smap["sensors"]["ego_afr"] = "EngSensors3.AirFuelRatio"
+    assert error_of(ems, smap, where="generic_ems.yaml") == (
+        "generic_ems.yaml: sensors: one EGO quantity at most (the narrowband voltage ego_v, or the "
+        "wideband ego_lambda or ego_afr), got ego_lambda, ego_afr")
 
 
-def error_of(dbc: Dbc, smap: dict[str, Any]) -> str:
-    with pytest.raises(DbcError) as err:
-        resolve(dbc, smap)
-    return str(err.value)
+def test_a_quantity_on_a_page_of_a_multiplexed_frame(ems: Dbc) -> None:
+    smap = ems_map()
+    smap["sensors"]["ego_lambda"] = smap["sensors"].pop("ego_v")
+    smap["sensors"]["ego_lambda"] = "EngSensors3.LambdaAct"
+    cmap = resolve(ems, smap)
+    mf = next(f for f in cmap.sensor_frames if f.layout.name == "EngSensors3")
+    assert mf.pages == (0, 1, 2) and cmap.sensors["ego_lambda"].pages == (0,)
+    assert [ms.quantity for ms in mf.page_signals(0)] == ["ego_lambda"]
+    assert mf.page_signals(1) == () and mf.period_ns == 10_000_000
+    # a page the signal is not on, a page of a plain frame, the selector itself
+    smap["sensors"]["ego_lambda"] = {"signal": "EngSensors3.LambdaAct", "page": 3}
+    assert error_of(ems, smap) == (
+        f'{ems.path}: signal "LambdaAct" of message "EngSensors3" (0x3a1) is on page(s) 0 of '
+        'selector "EngSens3Page": sensors.ego_lambda.page = 3 does not exist there')
+    smap["sensors"]["ego_lambda"] = {"signal": "EngSensors2.LambdaSensVolt", "page": 0,
+                                     "unit": "lambda"}
+    assert error_of(ems, smap) == (
+        f'{ems.path}: signal "LambdaSensVolt" of message "EngSensors2" (0x3a0): '
+        "sensors.ego_lambda.page = 0, but the message is not multiplexed")
+    smap["sensors"]["ego_lambda"] = {"signal": "EngSensors3.EngSens3Page", "unit": "lambda"}
+    assert error_of(ems, smap) == (
+        f'{ems.path}: signal "EngSens3Page" of message "EngSensors3" (0x3a1) is the multiplexer '
+        "selector: it cannot carry sensors.ego_lambda (the HIL sets it to the page it sends)")
+    smap["sensors"]["ego_lambda"] = {"signal": "EngSensors3.LambdaAct", "page": "zero"}
+    assert error_of(ems, smap) == ("can.signal_map: sensors.ego_lambda.page: expected a selector "
+                                   "value (an integer >= 0), got 'zero'")
+
+
+
 
 
 def test_missing_frame_and_signal(ems: Dbc) -> None:
@@ -91,7 +129,7 @@ def test_missing_frame_and_signal(ems: Dbc) -> None:
     smap["sensors"]["map_kpa"] = "EngSensors9.ManAbsPress"
     assert error_of(ems, smap) == (
         f'{ems.path}: no message "EngSensors9" (signal map key sensors.map_kpa); the DBC has '
-        "EngSensors1, EngSensors2, RigStatus, RigInfo, EMS_Actuators, TCU_Status")
+        "EngSensors1, EngSensors2, EngSensors3, RigStatus, RigInfo, EMS_Actuators, TCU_Status")
     smap["sensors"]["map_kpa"] = "EngSensors1.Boost"
     assert error_of(ems, smap) == (
         f'{ems.path}: message "EngSensors1" (0x18fef100) has no signal "Boost" (signal map key '

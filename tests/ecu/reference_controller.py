@@ -3,7 +3,8 @@
 Not shipped. :mod:`hil.ecu.kernel` reimplements this step as an njit kernel with the same
 float operations in the same order; ``test_ecu_kernel.py`` checks that the two agree bit for
 bit. The algorithms, their order and the tuning are documented there (the module docstring of
-:mod:`hil.ecu.kernel`); only the code is kept here."""
+:mod:`hil.ecu.kernel`); only the code is kept here, plus the wideband EGO trim (``wideband_ego``),
+written after the kernel's."""
 
 from __future__ import annotations
 
@@ -41,8 +42,9 @@ class ReferenceEcu:
     :param cal: the calibration, from :func:`hil.ecu.calibration_from_config`.
     """
 
-    def __init__(self, cal: EcuCalibration) -> None:
+    def __init__(self, cal: EcuCalibration, *, wideband_ego: bool = False) -> None:
         self.cal = cal
+        self.wideband_ego = wideband_ego
         self._c1 = cal.speed_density_c1
         self._egr_off = cal.egr_schedule.is_zero()
         self._inj_table = cal.injector_model == "table"
@@ -98,7 +100,12 @@ class ReferenceEcu:
         faults |= FAULT_MAF if bad else 0
         tps_deg, bad = self._condition(inputs.throttle_deg, lim.throttle_deg)
         faults |= FAULT_TPS if bad else 0
-        ego_v, bad_ego = self._condition(inputs.ego_v, lim.ego_v)
+        if self.wideband_ego:
+            ego_lambda, bad_ego = self._condition(inputs.ego_lambda, lim.ego_lambda)
+            ego_v = 0.0
+        else:
+            ego_v, bad_ego = self._condition(inputs.ego_v, lim.ego_v)
+            ego_lambda = 1.0
         faults |= FAULT_EGO if bad_ego else 0
         mat_degc, bad = self._condition(inputs.manifold_temp_degc, lim.manifold_temp_degc)
         faults |= FAULT_MAT if bad else 0
@@ -135,7 +142,13 @@ class ReferenceEcu:
             and t_s - self._start_t_s >= ego.enable_delay_s
             and t_s - self._ego_transient_t_s >= ego.transient_hold_s
         )
-        if ego_active:
+        if ego_active and self.wideband_ego:
+            error = ego_lambda * ego.stoich_afr / cal.target_af - 1.0
+            self._ego_int = _clamp(self._ego_int + ego.wideband_ki_per_s * error * dt,
+                                   -ego.integral_limit, ego.integral_limit)
+            offset = _clamp(self._ego_int + ego.wideband_kp * error,
+                            -ego.integral_limit, ego.integral_limit)
+        elif ego_active:
             sign = 1.0 if ego_v < ego.switch_voltage_v else -1.0  # lean -> more fuel
             self._ego_int = _clamp(self._ego_int + sign * ego.integral_per_s * dt,
                                    -ego.integral_limit, ego.integral_limit)

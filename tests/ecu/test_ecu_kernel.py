@@ -71,6 +71,12 @@ VARIANTS: dict[str, dict[str, Any]] = {
                         "ego": True},
     "sd-linear-transient": {"fuel_mode": "speed-density", "transient": True},
 }
+#: the variants also run with a wideband EGO (the trim on ego_lambda)
+WIDEBAND: dict[str, dict[str, Any]] = {
+    "ams-transient-ego-wideband": {"transient": True, "ego": True},
+    "sd-table-noidle-wideband": {"fuel_mode": "speed-density", "injector": "table",
+                                 "idle": False, "ego": True},
+}
 
 #: operating points (speed_rpm, map_kpa, maf_g_s, throttle_deg): idle, part load, full load, the
 #: rev limiter's band, cranking, stopped, a rich low-speed full-MAF point (long pulses)
@@ -114,6 +120,7 @@ def input_sequence(seed: int, n: int = N_STEPS) -> Iterator[tuple[EcuInputs, flo
             "throttle_deg": tps + float(rng.normal(0.0, 0.05)),
             "maf_v": 2.0,
             "ego_v": ego_v + float(rng.normal(0.0, 0.02)),
+            "ego_lambda": (0.93 if ego_v > 0.5 else 1.06) + float(rng.normal(0.0, 0.01)),
             "manifold_temp_degc": 27.0 + float(rng.normal(0.0, 1.0)),
             "coolant_temp_degc": 90.0 if k % 1000 > 100 else 40.0,  # a cold phase now and then
             "ambient_temp_degc": 25.0,
@@ -121,7 +128,7 @@ def input_sequence(seed: int, n: int = N_STEPS) -> Iterator[tuple[EcuInputs, flo
             "engine1_age_s": float(rng.uniform(0.0, 0.01)),
             "engine2_age_s": float(rng.uniform(0.0, 0.02)),
         }
-        for name in ("speed_rpm", "map_kpa", "maf_g_s", "throttle_deg", "ego_v",
+        for name in ("speed_rpm", "map_kpa", "maf_g_s", "throttle_deg", "ego_v", "ego_lambda",
                      "manifold_temp_degc", "coolant_temp_degc"):
             if rng.random() < 0.01:
                 values[name] = BAD_VALUES[int(rng.integers(len(BAD_VALUES)))]
@@ -163,12 +170,14 @@ def assert_same(got: EcuOutputs, want: EcuOutputs, msg: str) -> None:
         pytest.fail(f"{msg}: {diff}")
 
 
-@pytest.mark.parametrize("variant", list(VARIANTS))
+@pytest.mark.parametrize("variant", [*VARIANTS, *WIDEBAND])
 @pytest.mark.parametrize("seed", [1, 2])
 def test_kernel_matches_python_reference(default_tree: dict[str, Any], variant: str,
                                          seed: int) -> None:
-    cal = _variant(default_tree, **VARIANTS[variant])
-    fast, slow = ReferenceEcu(cal), PythonEcu(cal)
+    wideband = variant in WIDEBAND
+    cal = _variant(default_tree, **(WIDEBAND if wideband else VARIANTS)[variant])
+    fast = ReferenceEcu(cal, wideband_ego=wideband)
+    slow = PythonEcu(cal, wideband_ego=wideband)
     seen = np.zeros(lay.N_OUT)
     for k, (inputs, t_s) in enumerate(input_sequence(seed)):
         got, want = fast.step(inputs, t_s), slow.step(inputs, t_s)
