@@ -34,10 +34,12 @@ def wideband_raw(value: float, lsb: float, offset: float, raw_min: float, raw_ma
     ``round((value - offset) / lsb)`` saturated at ``[raw_min, raw_max]`` (the signal's DBC range:
     the sensor reports within its measuring range; a non-finite value reads as the top, air).
     """
-    raw = math.floor((value - offset) / lsb + 0.5)
-    if not raw <= raw_max:  # NaN and +inf too
+    x = (value - offset) / lsb + 0.5
+    if not x < raw_max:  # NaN and +inf too (checked before floor: an int cannot hold them)
         return int(raw_max)
-    return int(max(raw, raw_min))
+    if x < raw_min:
+        return int(raw_min)
+    return int(math.floor(x))
 
 
 __all__ = ["ego_static_v", "wideband_raw"]

@@ -98,7 +98,7 @@ class ReferenceDiagnosis:
         if not c.enabled:
             self.limp = 0
             return sub
-        (rpm, map_kpa, maf_g_s, tps, maf_v, ego_v, mat, ect, amb, baro, age1,
+        (rpm, map_kpa, maf_g_s, tps, maf_v, ego_v, _ego_lambda, mat, ect, amb, baro, age1,
          age2) = inputs.tolist()
         cond = [False] * N_DTC
         cond[_P0102] = not maf_v >= c.maf_v[0]

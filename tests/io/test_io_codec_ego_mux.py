@@ -147,3 +147,51 @@ def test_a_float_wideband_signal_is_refused(wb_tree: dict[str, Any]) -> None:
         f'{resource_path("dbc/examples/generic_ems.dbc")}: signal "LambdaAct" of message '
         '"EngSensors3" (0x3a1) is on page(s) 0 of selector "EngSens3Page": '
         "sensors.ego_lambda.page = 1 does not exist there")
+
+
+def test_wideband_sensor_lags_and_quantises_at_the_signal(wb_tree: dict[str, Any]) -> None:
+    """AFR = lambda * engine.af_stoich through the wideband lag, at the signal's 0.01 AFR."""
+    import math
+
+    from hil.engine import layout as elay
+    from hil.io.sensors import SensorModel
+
+    model = SensorModel(wb_tree, seed=0)
+    model.configure_ego("ego_afr", 0.01, 0.0, (0, 23360))
+    stoich = float(wb_tree["engine"]["af_stoich"])
+    tau = float(wb_tree["sensors"]["ego"]["wideband_tau_s"])
+    y = np.zeros(elay.N_Y)
+    y[elay.Y_AF_EXH], y[elay.Y_MAP_KPA], y[elay.Y_PAMB_KPA] = 0.9 * stoich, 40.0, 101.3
+    y[elay.Y_TMAN_K] = y[elay.Y_TAMB_K] = 298.0
+    model.reset(y)
+    counts = np.zeros(sk.N_C, dtype=np.int64)
+    model.sample(counts)
+    assert counts[sk.C_EGO_WB] == round(0.9 * stoich / 0.01)
+    assert model.measured[sk.M_EGO] == pytest.approx(counts[sk.C_EGO_WB] * 0.01, rel=1e-12)
+    y[elay.Y_AF_EXH] = 1.1 * stoich  # a lean step: mixing lag, then the sensor's own
+    model.step(y, 1e-4)
+    mixed = model.state[sk.S_EGO_LAMBDA]
+    assert model.state[sk.S_EGO_WB_LAMBDA] == pytest.approx(
+        0.9 + (mixed - 0.9) * (1.0 - math.exp(-1e-4 / tau)), rel=1e-9)
+    for _ in range(200):  # 2 s: both lags settled (exact discretisation: any step works)
+        model.step(y, 1e-2)
+    model.sample(counts)
+    assert counts[sk.C_EGO_WB] == round(1.1 * stoich / 0.01)
+    y[elay.Y_AF_EXH] = math.inf  # fuel cut: free air reads as the top of the DBC range
+    for _ in range(100):
+        model.step(y, 1e-3)
+    model.sample(counts)
+    assert counts[sk.C_EGO_WB] == 23360
+
+
+def test_a_multiplexed_rest_bus_frame_cycles_its_pages() -> None:
+    tree = load_config([resource_path("configs/examples/generic_ems.yaml")],
+                       overrides=["can.rest_bus=true"]).tree
+    codec = Codec(load_can(tree), tree)
+    i = frame_index(codec, "EngSensors3")
+    message = codec.db.db.get_message_by_name("EngSensors3")
+    pages = [message.decode(bytes(codec.encode_sensor_frame(i, counts_of()).data))
+             for _ in range(4)]
+    assert [p["EngSens3Page"] for p in pages] == [0, 1, 2, 0]
+    assert pages[0] == {"EngSens3Page": 0, "LambdaHeaterOk": 1, "LambdaAct": 0.0,
+                        "EngSensors3Cnt": 0}
