@@ -39,7 +39,7 @@ def wideband_raw(value: float, lsb: float, offset: float, raw_min: float, raw_ma
         return int(raw_max)
     if x < raw_min:
         return int(raw_min)
-    return int(math.floor(x))
+    return math.floor(x)
 
 
 __all__ = ["ego_static_v", "wideband_raw"]
