@@ -20,7 +20,8 @@ A multiplexed sensor frame is sent one page per period, round-robin in ascending
 :class:`CanMap`: the frames each side sends, with their periods (the map's ``period_ms``, else the
 DBC's ``GenMsgCycleTime``), alive counters and unit conversions. A map may carry a subset: the
 commands it does not carry are listed in :attr:`CanMap.open_loop_commands` (they come from the
-open-loop configuration), the sensors it does not carry in :attr:`CanMap.unsent_sensors`.
+open-loop configuration), the sensors it does not carry in :attr:`CanMap.unsent_sensors`
+(:func:`hil.io.open_loop.open_loop_listing` adds the open-loop values for the reports).
 
 ``frames.<name>.e2e`` is the place reserved for end-to-end protection (CRC and counter profile,
 see ``docs/can.md``); the map carries it through to :attr:`MappedFrame.e2e` unread.
@@ -136,12 +137,6 @@ class CanMap:
     open_loop_commands: tuple[str, ...]
     #: the sensor quantities the map does not carry (not sent)
     unsent_sensors: tuple[str, ...]
-
-    def describe(self) -> str:
-        """Two lines for ``hil config`` and the report: what the map leaves out."""
-        return (f"commands from the open-loop configuration: "
-                f"{', '.join(self.open_loop_commands) or 'none'}\n"
-                f"sensors not sent: {', '.join(self.unsent_sensors) or 'none'}")
 
 
 def _target(value: Any, key: str, where: str) -> tuple[str, str, str | None, int | None]:

@@ -66,8 +66,6 @@ def test_a_subset_map(dbc: Dbc) -> None:
     cmap = resolve(dbc, smap)
     assert cmap.open_loop_commands == ("egr_pct", "iac_pct")
     assert cmap.unsent_sensors == ("maf_v",)
-    assert cmap.describe() == ("commands from the open-loop configuration: egr_pct, iac_pct\n"
-                               "sensors not sent: maf_v")
 
 
 def error_of(dbc: Dbc, smap: dict[str, Any], where: str = "can.signal_map") -> str:
