@@ -40,16 +40,22 @@ class ReferenceEcu:
     :param cal: the calibration, from :func:`hil.ecu.calibration_from_config`.
     :param diagnosis: run the on-board diagnosis (``cal.diagnosis``) in front of the controller;
         off by default, so the controller alone is what this class tests.
+    :param wideband_ego: the EGO trim reads the wideband ``ego_lambda`` input (proportional
+        error) instead of the narrowband ``ego_v`` (rich/lean switching); the node sets it from
+        the signal map.
     """
 
-    def __init__(self, cal: EcuCalibration, *, diagnosis: bool = False) -> None:
+    def __init__(self, cal: EcuCalibration, *, diagnosis: bool = False,
+                 wideband_ego: bool = False) -> None:
         self.cal = cal
+        self.wideband_ego = wideband_ego
         self._cal, self._tables, self._offsets = pack_calibration(cal)
         #: the diagnosis in front of the controller (None: the controller alone)
         self.diagnosis: Diagnosis | None = Diagnosis(cal.diagnosis, cal) if diagnosis else None
         #: the E2E-invalid bits (``INVALID_ENGINE1|2`` of :mod:`hil.ecu.diagnosis`) the next
         #: steps pass to the diagnosis; set by whoever checks the frames
         self.invalid_frames = 0
+        self._cal[lay.C_EGO_WIDEBAND] = 1.0 if wideband_ego else 0.0
         self._state = np.empty(lay.N_STATE, dtype=np.float64)
         self._inputs = np.empty(lay.N_IN, dtype=np.float64)
         #: the outputs of the latest step (``O_*``), rewritten by every step

@@ -11,6 +11,12 @@ and encodes the commands into one preallocated :class:`can.Message`. With ``ecu.
 enabled the controller runs behind the on-board diagnosis (:mod:`hil.ecu.diagnosis`), and when the
 map has a ``diagnosis`` frame (``ECU_Diag``) the node sends the active DTCs on it every period and
 at once when they change (:meth:`EcuNode.diag_message`).
+
+The EGO input is whichever the map carries: ``ego_v`` (narrowband volts, the rich/lean trim) or
+a wideband ``ego_lambda`` / ``ego_afr`` (decoded into ``ego_lambda``, an AFR divided by the
+calibration's ``ego.stoich_afr``; the trim then works on the proportional error). A multiplexed
+sensor frame is decoded by its selector (:class:`~hil.can.scaled.PagedCodec`), and each page
+keeps its own arrival time: a quantity's age is that of the page that carries it.
 :meth:`EcuNode.run_realtime` is the ECU as its own process, stepping on its own clock or on the
 frame that carries the engine speed (:mod:`hil.ecu.triggers`).
 """
@@ -26,15 +32,15 @@ import can
 import numpy as np
 
 from hil.can.dbc import Dbc
-from hil.can.dtc import DIAGNOSIS, DTC_SLOTS
 from hil.can.e2e_link import E2eLink
 from hil.can.layout import FrameLayout
-from hil.can.scaled import base_payload
-from hil.can.signal_map import COMMANDS, EGO_QUANTITIES, CanMap, MappedFrame, resolve
+from hil.can.scaled import PagedCodec, ScaledCodec, base_payload
+from hil.can.signal_map import COMMANDS, EGO_QUANTITIES, CanMap, resolve
 from hil.ecu import layout as lay
 from hil.ecu.calibration import EcuCalibration
 from hil.ecu.controller import ReferenceEcu, outputs_from_array
-from hil.ecu.diagnosis import INVALID_ENGINE1, INVALID_ENGINE2, Diagnosis
+from hil.ecu.diag_sender import DiagSender
+from hil.ecu.diagnosis import INVALID_ENGINE1, INVALID_ENGINE2
 from hil.ecu.signals import EcuInputs, EcuOutputs
 from hil.ecu.triggers import RealtimeStats, run_node
 from hil.errors import DbcError
@@ -65,11 +71,11 @@ class EcuNode:
         cmap = can_map if isinstance(can_map, CanMap) else resolve(can_map)
         self.map = cmap
         self.cal = cal
-        self.ecu = ReferenceEcu(cal, diagnosis=cal.diagnosis.enabled)
-        for q in cmap.sensors:
-            if q in EGO_QUANTITIES and q != "ego_v":
-                raise DbcError(f"can.signal_map: sensors.{q}: the reference ECU reads a "
-                               "narrowband (switching) EGO voltage, ego_v")
+        ego = next((q for q in EGO_QUANTITIES if q in cmap.sensors), "ego_v")
+        #: the EGO quantity the map carries (``ego_v`` when none)
+        self.ego_quantity = ego
+        self.ecu = ReferenceEcu(cal, diagnosis=cal.diagnosis.enabled,
+                                wideband_ego=ego != "ego_v")
         cf = cmap.command_frame
         if cf is None:
             raise DbcError("can.signal_map: no commands: the reference ECU has nothing to send")
@@ -78,28 +84,46 @@ class EcuNode:
             LOGGER.warning("ecu.period_s = %g s differs from the period of %s (%g ms)",
                            cal.period_s, cf.layout.name, cf.period_ns / 1e6)
         fields = EcuInputs._fields
-        #: per sensor frame: (layout, decoder into the inputs array, index into the arrivals)
-        self._sensor_frames = []
+        # the input each quantity decodes into, and the extra gain: an AFR becomes lambda
+        into = {"ego_afr": ("ego_lambda", 1.0 / cal.ego.stoich_afr),
+                "ego_lambda": ("ego_lambda", 1.0)}
+        #: per sensor frame: (layout, decoder into the inputs array, its first arrival slot);
+        #: a multiplexed frame has one arrival slot per page
+        self._sensor_frames: list[tuple[FrameLayout, ScaledCodec | PagedCodec, int]] = []
         fast: list[int] = []
         slow: list[int] = []
-        for i, mf in enumerate(cmap.sensor_frames):
-            names = [ms.signal.name for ms in mf.signals]
-            positions = [fields.index(ms.quantity) for ms in mf.signals]
-            gains = [(ms.gain, ms.bias) for ms in mf.signals]
-            self._sensor_frames.append((mf.layout, mf.layout.scaled(names, positions, gains)))
-            quantities = {ms.quantity for ms in mf.signals}
-            (fast if quantities & set(FAST_INPUTS) else slow).append(i)
-            if quantities & set(FAST_INPUTS) and quantities - set(FAST_INPUTS):
-                slow.append(i)  # a frame with both kinds ages both groups
+        slot = 0
+        trigger_slot = -1
+        for mf in cmap.sensor_frames:
+            first = slot
+            codecs: dict[int, ScaledCodec] = {}
+            for page in (mf.pages or (-1,)):
+                sigs = mf.page_signals(page) if mf.pages else mf.signals
+                names = [ms.signal.name for ms in sigs]
+                target = [into.get(ms.quantity, (ms.quantity, 1.0)) for ms in sigs]
+                positions = [fields.index(field) for field, _ in target]
+                gains = [(ms.gain * k, ms.bias * k) for ms, (_, k) in zip(sigs, target,
+                                                                          strict=True)]
+                codecs[page] = mf.layout.scaled(names, positions, gains)
+                quantities = {ms.quantity for ms in sigs}
+                if "speed_rpm" in quantities:
+                    trigger_slot = slot
+                if quantities & set(FAST_INPUTS):
+                    fast.append(slot)
+                if quantities - set(FAST_INPUTS):
+                    slow.append(slot)  # a frame (page) with both kinds ages both groups
+                slot += 1
+            decoder = PagedCodec(mf.layout, codecs) if mf.pages else codecs[-1]
+            self._sensor_frames.append((mf.layout, decoder, first))
         self._fast, self._slow = tuple(fast), tuple(slow)
         #: the one frame of each age group (the shipped map: HIL_Engine1, HIL_Engine2), -1 when
         #: a group has none or several (then :meth:`_ages` takes the oldest)
         self._fast1 = fast[0] if len(fast) == 1 else -1
         self._slow1 = slow[0] if len(slow) == 1 else -1
-        #: id -> (is extended, decoder, arrival index) of each sensor frame
+        #: id -> (is extended, decoder, first arrival slot) of each sensor frame
         self._rx = {
-            layout.frame_id: (layout.is_extended, codec, i)
-            for i, (layout, codec) in enumerate(self._sensor_frames)
+            layout.frame_id: (layout.is_extended, codec, first)
+            for layout, codec, first in self._sensor_frames
         }
         # HIL status is informative only (the ECU runs without it)
         self._status: FrameLayout | None = (cmap.status_frame.layout if cmap.status_frame
@@ -134,13 +158,15 @@ class EcuNode:
         #: the latest sensor values, in EcuInputs field order (``I_*``): the decoders write into
         #: it and the controller reads it as it is, so a step copies nothing
         self._latest = np.array(EcuInputs(), dtype=np.float64)
-        #: arrival time of the latest frame, per sensor frame (-inf: none yet)
-        self._arrival = [-math.inf] * len(self._sensor_frames)
+        #: arrival time of the latest frame, per arrival slot (a frame, or a page of a
+        #: multiplexed one; -inf: none yet)
+        self._arrival = [-math.inf] * slot
         engine = cmap.sensors.get("speed_rpm")
         trigger = engine.frame if engine is not None else (
             self._sensor_frames[0][0] if self._sensor_frames else None)
-        self._trigger_index = next(
-            (i for i, (layout, _) in enumerate(self._sensor_frames) if layout is trigger), -1)
+        if trigger_slot < 0 and self._sensor_frames:
+            trigger_slot = self._sensor_frames[0][2]
+        self._trigger_index = trigger_slot
         self._trigger_id = trigger.frame_id if trigger is not None else -1
         self._now_s = 0.0
         #: latest HIL status values by DBC signal name (TickCount, ...), empty before the first
@@ -150,7 +176,7 @@ class EcuNode:
         #: rejected (known id that failed to decode, e.g. too short), sent (commands), diag_sent
         self.counts: dict[str, int] = {"received": 0, "ignored": 0, "rejected": 0, "sent": 0,
                                        "diag_sent": 0}
-        self._diag = _DiagSender(cmap.diag_frame) if (
+        self._diag = DiagSender(cmap.diag_frame) if (
             cmap.diag_frame is not None and self.ecu.diagnosis is not None) else None
         # AUTOSAR E2E from the map (frames.<name>.e2e): protect the command, check the HIL's
         # frames; a frame it rejects is not decoded (its age grows: the stale handling applies)
@@ -186,8 +212,11 @@ class EcuNode:
             return
         entry = self._rx.get(ident)
         if entry is not None and entry[0] == msg.is_extended_id:
-            if entry[1].decode_into(msg.data, self._latest):
-                self._arrival[entry[2]] = arrival_s
+            # True (a plain frame: its slot) or 1 + the page's position (multiplexed); 0/False:
+            # too short, or a page the DBC does not define
+            decoded = entry[1].decode_into(msg.data, self._latest)
+            if decoded:
+                self._arrival[entry[2] + decoded - 1] = arrival_s
                 self.counts["received"] += 1
             else:
                 self.counts["rejected"] += 1
@@ -324,52 +353,6 @@ class EcuNode:
     @property
     def listen_to(self) -> list[FrameLayout]:
         """The frames this node reads (sensor frames and the status frame)."""
-        frames = [layout for layout, _ in self._sensor_frames]
+        frames = [layout for layout, _, _ in self._sensor_frames]
         return frames + ([self._status] if self._status is not None else [])
 
-
-class _DiagSender:
-    """Encodes :meth:`hil.ecu.diagnosis.Diagnosis.frame` into the map's diagnosis frame: cyclic at
-    the frame's period and at once on a change of the active codes (a "cyclic and on change"
-    frame), its alive counter (if the map names one) incremented per frame sent."""
-
-    def __init__(self, mf: MappedFrame) -> None:
-        layout = mf.layout
-        self.period_s = mf.period_ns / 1e9
-        self.quantities = tuple(q for q in DIAGNOSIS if q in {ms.quantity for ms in mf.signals})
-        by_q = {ms.quantity: ms for ms in mf.signals}
-        names = [by_q[q].signal.name for q in self.quantities]
-        self._count_max = float(by_q["dtc_count"].signal.raw_max) if "dtc_count" in by_q else 0.0
-        self._modulus = mf.counter.raw_max + 1 if mf.counter is not None else 0
-        if mf.counter is not None:
-            names.append(mf.counter.name)
-        self._packer = layout.scaled(names, None, [(1.0, 0.0)] * len(names))
-        self._base = base_payload(layout, names)
-        self._values = [0.0] * len(names)
-        self._alive = 0
-        self._due_s = -math.inf
-        self._signature: tuple[int, int] | None = None
-        self.msg = can.Message(arbitration_id=layout.frame_id, is_extended_id=layout.is_extended,
-                               is_fd=layout.is_fd, dlc=layout.length,
-                               data=bytearray(layout.length))
-
-    def due(self, diag: Diagnosis, t_s: float) -> can.Message | None:
-        """The encoded frame if it is due at ``t_s``, else None."""
-        signature = diag.signature
-        if t_s < self._due_s - 1e-9 and signature == self._signature:
-            return None
-        self._signature = signature
-        self._due_s = t_s + self.period_s
-        f = diag.frame()
-        slots = dict(zip(DTC_SLOTS, f.dtcs, strict=False))
-        content = {"dtc_count": min(float(f.dtc_count), self._count_max), "mil": float(f.mil),
-                   "limp_home": 1.0 if f.limp else 0.0}
-        values = self._values
-        for i, q in enumerate(self.quantities):
-            values[i] = float(slots[q]) if q in slots else content[q]
-        if self._modulus:
-            values[-1] = self._alive
-            self._alive = (self._alive + 1) % self._modulus
-        self.msg.data = self._packer.encode(values, self._base)
-        self.msg.timestamp = t_s
-        return self.msg

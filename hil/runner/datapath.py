@@ -370,7 +370,9 @@ class DataPath:
     # ---- results ------------------------------------------------------------------------------
     def columns(self) -> tuple[str, ...]:
         """Column names of :attr:`rec`, in storage order."""
-        return (*lay.Y_NAMES, *SENSOR_COLUMNS, *EXTRA_COLUMNS, *self.dtc_columns)
+        # the EGO's meas column is named by what the map sends (meas_ego_v, _lambda, _afr)
+        return (*lay.Y_NAMES, *SENSOR_COLUMNS, *self.output.meas_columns, *CMD_COLUMNS,
+                *self.dtc_columns)
 
     def result(self, info: dict[str, Any]) -> SimResult:
         """The recorded rows as a :class:`SimResult` with the log's column order.
@@ -378,7 +380,8 @@ class DataPath:
         :param info: the run's figures (mode, dt, wall time, ...).
         """
         stored = self.columns()
-        order = log_columns((*SENSOR_COLUMNS, *EXTRA_COLUMNS, *self.dtc_columns))
+        order = log_columns((*self.output.sensor_columns, *self.output.meas_columns,
+                             *CMD_COLUMNS, *self.dtc_columns))
         index = [stored.index(name) for name in order]
         data = np.ascontiguousarray(self.rec[: self.rec_row][:, index])
         if self.faults is not None:  # the fault columns, from the windows at each row's time
@@ -391,8 +394,11 @@ class DataPath:
                          event_records=[dict(e) for e in self.events])
 
     def can_counters(self) -> dict[str, Any]:
-        """Per-frame CAN counts for the report: sent/skipped/errors and received/rejected."""
-        out = {"tx": self.transmitter.counters, **self.commands.counters()}
+        """Per-frame CAN counts for the report: sent/skipped/errors and received/rejected,
+        ``signal_map``: the commands from the open-loop configuration (with their values) and
+        the sensors not sent (:func:`hil.io.open_loop.open_loop_listing`), and ``dtcs_set``."""
+        out = {"tx": self.transmitter.counters, **self.commands.counters(),
+               "signal_map": self.codec.map_listing}
         if self.dtc_columns:  # the ECU's DTCs, each with the time it was first set
             out["dtcs_set"] = first_set(self.events)
         return out
