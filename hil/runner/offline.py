@@ -22,6 +22,7 @@ from hil.can.settings import load_can
 from hil.config import Config
 from hil.ecu.calibration import calibration_from_config
 from hil.ecu.node import EcuNode
+from hil.runner import fused_lockstep
 from hil.runner.datapath import DataPath
 from hil.runner.lockstep_bus import LockstepBus
 from hil.runner.recorder import SimResult
@@ -74,15 +75,20 @@ def simulate(
     n_total = round(length_s / dp.dt_s)
     # the ECU and its bus are set up, like the data path, before the clock starts
     lockstep = None if ecu is None else _Lockstep(dp, ecu, bus_log)
+    # the fused lockstep loop when the run needs no Python data path (hil.runner.fused_lockstep)
+    slow_reason = None if lockstep is None else fused_lockstep.unsupported(dp, lockstep.node)
     wall0 = time.perf_counter()
     if lockstep is None:
         _run_plant(dp, n_total)
+    elif slow_reason is None:
+        lockstep.run_fused(n_total)
     else:
         lockstep.run(n_total)
     wall_s = time.perf_counter() - wall0
     sim_s = dp.step_index * dp.dt_s
     info = {
         "mode": "plant, ideal fuel" if ecu is None else f"lockstep, ECU {ecu}",
+        "lockstep_path": None if ecu is None else (slow_reason or "fused"),
         "dt_s": dp.dt_s,
         "record_period_s": dp.record_period_s,
         "seed": seed,
@@ -174,6 +180,16 @@ class _Lockstep:
         finally:
             hil_bus.shutdown()
             ecu_bus.shutdown()
+            if self.writer is not None:
+                self.writer.stop()
+
+    def run_fused(self, n_total: int) -> None:
+        """:meth:`run` in one njit call (:func:`hil.runner.fused_lockstep.run_fused`)."""
+        try:
+            fused_lockstep.run_fused(self.dp, self.node, n_total, self.ecu_every, self.writer)
+        finally:
+            self.hil_bus.shutdown()
+            self.ecu_bus.shutdown()
             if self.writer is not None:
                 self.writer.stop()
 
