@@ -7,6 +7,11 @@ Measured side by side in one process, JIT compilation excluded (one warm-up run 
 - lockstep with the reference ECU and the CAN codec on python-can's virtual bus: the paper's
   example with each baseline and a 12 s idle run (issue 3: >= 100x; docs/architecture.md section 4: >= 200x).
 
+The repeats are interleaved (every case once, then again), each figure is the median, and the
+``/ plant`` column is each case's factor over the plant-only one of the same run; the bare
+kernel (``hil.engine.kernel.step`` in an njit loop, as ``scripts/bench_kernel.py`` times it) is
+measured in the same rounds, and the plant-only run's step rate is given as a fraction of it.
+
 Usage: ``.venv/bin/python scripts/bench_offline.py [--repeat N] [--json FILE]``. Prints a table.
 """
 
@@ -15,9 +20,18 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_kernel import _loop as bare_kernel_loop
 
 from hil.config import load_config
+from hil.engine import layout as lay
+from hil.engine.model import EngineModel, default_inputs
+from hil.engine.params import params_from_config
 from hil.runner.offline import simulate
 from hil.scenario import load_scenario
 
@@ -27,7 +41,29 @@ CASES = (
     ("lockstep AMS, paper example 3 s", "paper_tipin", "ams", None, 1e-3, 100.0),
     ("lockstep speed-density, paper example", "paper_tipin", "speed-density", None, 1e-3, 100.0),
     ("lockstep AMS, idle load step 12 s", "idle_load_step", "ams", None, 1e-3, 100.0),
+    # the plant-only twins of the lockstep cases (same scenario, length and record period): the
+    # '/ plant' column divides a lockstep case's end-to-end factor by its twin's, same round
+    ("plant only, paper example 3 s", "paper_tipin", None, None, 1e-3, 100.0),
+    ("plant only, idle load step 12 s", "idle_load_step", None, None, 1e-3, 100.0),
+    ("lockstep AMS, 200 s, record 0.1 s", "drive_trace", "ams", 200.0, 0.1, 100.0),
 )
+#: the plant-only twin of each case (its index in CASES), by case index
+TWIN = {1: 4, 2: 4, 3: 5, 6: 0, 0: 0, 4: 4, 5: 5}
+
+
+def _bare_kernel_factor(sim_s: float = 20.0) -> float:
+    """Real-time factor of the plant kernel alone (0.5 ms steps in an njit loop, no I/O)."""
+    tree = load_config().tree
+    p = params_from_config(tree)
+    dt_s = 5e-4
+    m = EngineModel(p, dt_s)
+    u = default_inputs(tree)
+    u[lay.U_THROTTLE_DEG] = 5.0
+    m.trim(u)
+    n = round(sim_s / dt_s)
+    t0 = time.perf_counter()
+    bare_kernel_loop(m.st, p, m.u, dt_s, m.y, n)
+    return sim_s / (time.perf_counter() - t0)
 
 
 def main() -> int:
@@ -37,27 +73,43 @@ def main() -> int:
     ap.add_argument("--json", help="also write the figures as JSON")
     args = ap.parse_args()
     cfg = load_config()
-    rows = []
-    for label, name, ecu, duration_s, record_s, target in CASES:
-        scenario = load_scenario(name)
-        simulate(cfg, scenario, ecu=ecu, duration_s=0.05, record_period_s=record_s)  # JIT warm-up
-        factors, end_to_end = [], []
-        for _ in range(args.repeat):
+    scenarios = {name: load_scenario(name) for _, name, _, _, _, _ in CASES}
+    for _, name, ecu, _, record_s, _ in CASES:  # JIT warm-up (or cache load)
+        simulate(cfg, scenarios[name], ecu=ecu, duration_s=0.05, record_period_s=record_s)
+    _bare_kernel_factor(0.01)
+    factors: list[list[float]] = [[] for _ in CASES]
+    end_to_end: list[list[float]] = [[] for _ in CASES]
+    ratios: list[list[float]] = [[] for _ in CASES]
+    bare: list[float] = []
+    for _ in range(args.repeat):  # interleaved: every case once per round
+        bare.append(_bare_kernel_factor())
+        for i, (_, name, ecu, duration_s, record_s, _) in enumerate(CASES):
             t0 = time.perf_counter()
-            r = simulate(cfg, scenario, ecu=ecu, duration_s=duration_s, record_period_s=record_s)
+            r = simulate(cfg, scenarios[name], ecu=ecu, duration_s=duration_s,
+                         record_period_s=record_s)
             wall = time.perf_counter() - t0
-            factors.append(float(r.info["realtime_factor"]))  # the run loop alone
-            end_to_end.append(float(r["time_s"][-1]) / wall)  # with set-up: DBC, trim, buses
-        rows.append({"case": label, "realtime_factor": statistics.median(factors),
-                     "end_to_end": statistics.median(end_to_end), "target": target})
-    print(f"{'case':40s} {'x real time':>12s} {'with set-up':>12s} {'target':>8s}")
+            factors[i].append(float(r.info["realtime_factor"]))  # the run loop alone
+            end_to_end[i].append(float(r["time_s"][-1]) / wall)  # with set-up: DBC, trim, buses
+        for i in range(len(CASES)):
+            ratios[i].append(end_to_end[i][-1] / end_to_end[TWIN[i]][-1])
+    rows = [{"case": label, "realtime_factor": statistics.median(factors[i]),
+             "end_to_end": statistics.median(end_to_end[i]),
+             "end_to_end_over_plant": statistics.median(ratios[i]), "target": target}
+            for i, (label, _, _, _, _, target) in enumerate(CASES)]
+    print(f"{'case':40s} {'x real time':>12s} {'with set-up':>12s} {'/ plant':>8s} "
+          f"{'target':>8s}")
     for row in rows:
         ok = "ok" if row["realtime_factor"] >= row["target"] else "BELOW"
         print(f"{row['case']:40s} {row['realtime_factor']:12.0f} {row['end_to_end']:12.0f} "
-              f"{row['target']:8.0f} {ok}")
-    plant = rows[0]["realtime_factor"]
-    lock = rows[1]["realtime_factor"]
-    print(f"ratio plant-only / lockstep (paper example): {plant / lock:.1f}")
+              f"{row['end_to_end_over_plant']:8.2f} {row['target']:8.0f} {ok}")
+    bare_x = statistics.median(bare)
+    plant_over_bare = statistics.median(
+        [f / b for f, b in zip(factors[0], bare, strict=True)])
+    print(f"bare kernel: {bare_x:.0f}x real time; plant-only run loop / bare kernel: "
+          f"{plant_over_bare:.2f} (issue 12: >= 0.70)")
+    print("'/ plant': end to end over the plant-only twin's, same round (issue 12: >= 0.50)")
+    rows.append({"case": "bare kernel", "realtime_factor": bare_x,
+                 "plant_over_bare": plant_over_bare})
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=2)

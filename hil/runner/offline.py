@@ -18,7 +18,6 @@ from typing import Any
 
 import can
 
-from hil.can.settings import load_can
 from hil.config import Config
 from hil.ecu.calibration import calibration_from_config
 from hil.ecu.node import EcuNode
@@ -132,7 +131,9 @@ class _Lockstep:
             Path(bus_log).parent.mkdir(parents=True, exist_ok=True)
             self.writer = can.Logger(str(bus_log))
         cal = calibration_from_config(with_fuel_mode(dp.cfg.tree, fuel_mode))
-        self.node = EcuNode(load_can(dp.cfg.tree), cal)
+        # the signal map the data path's codec resolved from ``can`` (loading the DBC again
+        # cost as much as the whole fused run of the paper example)
+        self.node = EcuNode(dp.codec.map, cal)
         self.ecu_every = max(1, round(cal.period_s / dp.dt_s))
         #: (steps to run, step of the snapshot or -1) per chunk start, by its phase in the
         #: schedule's hyperperiod (lockstep never skips a due time, so the plan repeats)
