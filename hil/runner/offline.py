@@ -21,7 +21,7 @@ import can
 from hil.config import Config
 from hil.ecu.calibration import calibration_from_config
 from hil.ecu.node import EcuNode
-from hil.runner import fused_lockstep
+from hil.runner import fused_lockstep, steady_start
 from hil.runner.datapath import DataPath
 from hil.runner.lockstep_bus import LockstepBus
 from hil.runner.recorder import SimResult
@@ -73,6 +73,8 @@ def simulate(
     dp.initialise()
     n_total = round(length_s / dp.dt_s)
     # the ECU and its bus are set up, like the data path, before the clock starts
+    if ecu is not None and scenario.initial.mode == "steady":  # under the ECU's t = 0 command
+        steady_start.settle(dp, calibration_from_config(with_fuel_mode(cfg.tree, ecu)))
     lockstep = None if ecu is None else _Lockstep(dp, ecu, bus_log)
     # the fused lockstep loop when the run needs no Python data path (hil.runner.fused_lockstep)
     slow_reason = None if lockstep is None else fused_lockstep.unsupported(dp, lockstep.node)

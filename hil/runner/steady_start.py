@@ -1,0 +1,117 @@
+"""A steady closed-loop start: the plant trimmed under the commands the ECU gives at t = 0.
+
+``initial: steady`` trims the plant with the open-loop actuator values
+(:meth:`hil.runner.datapath.DataPath.initialise`). With an ECU in the loop those are not what
+drives the plant once the run starts: the ECU's first command (its SOI, its fuel from the MAF or
+speed-density estimate, its spark, its IAC) differs, and the wall film, the manifold and the
+speed then move away from the trimmed state in the first half second (an A/F excursion to 31
+with ``ecu.injector.soi_to_ivc_deg=0``). :func:`settle` iterates instead:
+
+1. the sensors at the trimmed state, sampled without ADC noise, encoded into the HIL's sensor
+   frames and decoded by a fresh ECU node (the ECU's state at power-on, at t = 0);
+2. its command frame decoded and clamped by the HIL as at run time, and written into the plant
+   inputs in the order of :mod:`hil.io.command_input` (command, open-loop slots, scenario);
+3. the plant trimmed again under those inputs;
+
+until the command frame's bytes repeat (the commands travel quantised, so the fixed point is
+exact), or :class:`~hil.errors.ModelError` names the iteration count and the residual. Nothing
+of the run itself is touched but the plant state, its inputs, the sensor state and the first
+record row: the run's ECU node, the codec's alive counters, the noise generator and the counts
+start as they would have.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import numpy as np
+
+from hil.ecu.calibration import EcuCalibration
+from hil.ecu.node import EcuNode
+from hil.engine.kernel import evaluate
+from hil.errors import ModelError
+from hil.io import sensor_kernel as sk
+from hil.io.actuators import ActuatorModel, Commands
+from hil.io.codec import Codec
+from hil.runner.datapath import DataPath
+from hil.runner.fused import record_row
+
+#: trim / ECU step rounds before giving up
+MAX_ITERATIONS: Final = 25
+
+
+def ecu_command_at_start(dp: DataPath, cal: EcuCalibration, codec: Codec,
+                         actuators: ActuatorModel) -> tuple[Commands, bytes]:
+    """The command a power-on ECU sends at t = 0 for the plant's current state, as the HIL
+    applies it (decoded, clamped), and the frame's bytes.
+
+    :param dp: the run's data path, its sensors reset to the plant's outputs.
+    :param cal: the ECU calibration.
+    :param codec: a codec of the run's signal map that is not the run's (its counters move).
+    :param actuators: an actuator model that is not the run's (it counts clamps).
+    """
+    counts = np.zeros(sk.N_C, dtype=np.int64)
+    measured = np.zeros(sk.N_M)
+    sk.adc_sample_packed(dp.sensors.state, dp.sensors.params_array, np.zeros(sk.N_ADC), counts,
+                         measured)
+    node = EcuNode(codec.map, cal)
+    for i in range(len(codec.sensor_frames)):
+        node.on_frame(codec.encode_sensor_frame(i, counts), 0.0)
+    frame = node.step(0.0)
+    cmd, _ = actuators.limit(codec.decode_command(frame))
+    return cmd, bytes(frame.data)
+
+
+def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIONS) -> int:
+    """Trim the plant under the ECU's t = 0 command until that command settles.
+
+    Call after :meth:`DataPath.initialise` (the open-loop trim is the first guess) and before
+    the first step.
+
+    :param dp: the run's data path.
+    :param cal: the ECU calibration of the run.
+    :param max_iterations: trim / ECU step rounds before giving up.
+    :returns: the number of trims done.
+    :raises ModelError: when the command does not settle, naming the iterations and the
+        residual (the largest change of each command in the last round), or when a trim fails.
+    """
+    codec = Codec(dp.codec.map, dp.cfg.tree)
+    actuators = ActuatorModel(dp.cfg.tree)
+    history: list[tuple[Commands, bytes]] = [ecu_command_at_start(dp, cal, codec, actuators)]
+    for n in range(1, max_iterations + 1):
+        cmd = history[-1][0]
+        dp.commands.compose(0.0, cmd, direct=True)
+        try:
+            dp.engine.trim(dp.u)
+        except ModelError as err:
+            raise ModelError(f"initial: steady with the ECU: trim {n} under the ECU's t = 0 "
+                             f"command {_text(cmd)} failed: {err}") from err
+        _restart_outputs(dp)
+        history.append(ecu_command_at_start(dp, cal, codec, actuators))
+        if history[-1][1] == history[-2][1]:
+            return n
+        # one code apart for ever (a command on the edge of a DBC step): the later one stands
+        if len(history) >= 3 and history[-1][1] == history[-3][1]:
+            return n
+    last, before = history[-1][0], history[-2][0]
+    residual = ", ".join(f"{f} {abs(a - b):.6g}" for f, a, b in
+                         zip(Commands._fields, last, before, strict=True))
+    raise ModelError(f"initial: steady with the ECU: its t = 0 command did not settle in "
+                     f"{max_iterations} iterations of trim and ECU step (residual of the last "
+                     f"one: {residual})")
+
+
+def _restart_outputs(dp: DataPath) -> None:
+    """The plant outputs of the new state, the settled sensors and record row 0 again (the tail
+    of :meth:`DataPath.initialise`)."""
+    evaluate(dp.engine.st, dp.engine.params, dp.u, dp.dt_s, dp.y)
+    dp.sensors.reset(dp.y)
+    dp.rec_row = record_row(dp.rec, 0, dp.y, dp.sensors.state, dp.extra)
+
+
+def _text(cmd: Commands) -> str:
+    return "(" + ", ".join(f"{f}={v:.6g}" for f, v in zip(Commands._fields, cmd,
+                                                          strict=True)) + ")"
+
+
+__all__ = ["MAX_ITERATIONS", "ecu_command_at_start", "settle"]
