@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from hil.config import load_config
+from hil.runner import steady_start
 from hil.runner.datapath import DataPath
 from hil.runner.offline import _Lockstep, simulate
 from hil.scenario import load_scenario
@@ -28,6 +29,7 @@ def _reference(seed: int) -> tuple[np.ndarray, list[tuple[float, int, bytes]]]:
                   with_ecu=True, record_rows=math.ceil(DURATION_S / 1e-3) + 2)
     dp.initialise()
     ls = _Lockstep(dp, "ams")
+    steady_start.settle(dp, ls.node.cal)  # initial: steady with an ECU, as simulate does
     frames: list[tuple[float, int, bytes]] = []
     n_total = round(DURATION_S / dp.dt_s)
     try:
