@@ -300,8 +300,15 @@ def _write_back(dp: DataPath, node: EcuNode, tx: fk.TxArrays, ecu: fk.EcuArrays,
     node._alive = int(ls[fk.L_ECU_ALIVE])
     node._arrival = ecu.arrival_s.tolist()
     node.counts["received"] += int(ls[fk.L_ECU_RECEIVED])
+    node.counts["ignored"] += int(ls[fk.L_ECU_IGNORED])
     node.counts["sent"] += int(ls[fk.L_ECU_SENT])
-    node._stepped = node._stepped or ls[fk.L_ECU_SENT] > 0
+    if ls[fk.L_ECU_SENT] > 0:
+        node._stepped = True
+        node._now_s = int(ls[fk.L_LAST_ECU_STEP]) * dp.dt_s
+    node._frame.data = bytearray(ecu.payload[: node._command.length].tobytes())
+    if ls[fk.L_STATUS_SENT] and node._status is not None:  # informative: the latest status
+        i = int(ls[fk.L_STATUS_SENT]) - 1
+        node.hil_status.update(node._status.decode(bytes(tx.payload[i, : tx.length[i]])))
     dp.sensors._counts[:] = tx.adc_counts
     dt_s = dp.dt_s
     for kind, step in log.events[: min(int(ls[fk.L_N_EVENTS]), log.events.shape[0])].tolist():

@@ -58,8 +58,8 @@ L_FAIL_SAFE, L_FS_ENTRIES, L_HAVE_CMD, L_LAST_VALID_NS, L_TIMED_OUT, L_TIMEOUTS 
 L_HIL_ALIVE_LAST, L_ECU_ALIVE, L_N_LOG, L_N_EVENTS, L_REJECTED, L_APPLIED = range(11, 17)
 L_ECU_RECEIVED, L_ECU_IGNORED, L_ECU_SENT, L_ECU_QUEUED, L_TIMEOUT_NS = range(17, 22)
 L_RX_RECEIVED, L_RX_ACCEPTED, L_RX_STALE, L_RX_OOR, L_RECORD_FRAMES, L_TICK_MASK = range(22, 28)
-L_STOPPED_STATUS = 28
-N_LS: Final = 29
+L_STOPPED_STATUS, L_ECU_QUEUED_IGNORED, L_LAST_ECU_STEP, L_STATUS_SENT = range(28, 32)
+N_LS: Final = 32
 #: ``L_HIL_ALIVE_LAST`` / ``L_LAST_VALID_NS`` before any frame (Python's None)
 NONE: Final = -(2**62)
 #: event kinds in ``events[:, 0]`` (``events[:, 1]`` is the step)
@@ -221,13 +221,16 @@ def _send_due(step: int, snapshot: bool, sensor: SensorArrays, tx: TxArrays, ecu
             ls[L_N_LOG] = j + 1
         # the ECU's receive queue, read at its next step: decoding now gives the same inputs
         kind = ecu.kind[i]
-        ls[L_ECU_QUEUED] += 1
         if kind == ECU_DECODE:
             _decode(_unpack_le(out, n), ecu.dec_i, ecu.dec_f, ecu.dec_rows[i],
                     ecu.dec_rows[i + 1], ecu.latest)
             ecu.arrived[ecu.arrival_index[i]] = 1
-        elif kind == ECU_IGNORE:
-            ls[L_ECU_IGNORED] += 1
+            ls[L_ECU_QUEUED] += 1
+        elif kind == ECU_STATUS:
+            ls[L_ECU_QUEUED] += 1
+            ls[L_STATUS_SENT] = i + 1  # the ECU keeps the latest status (EcuNode.hil_status)
+        else:
+            ls[L_ECU_QUEUED_IGNORED] += 1
 
 
 @njit(cache=True)
@@ -245,9 +248,12 @@ def _age(t_s: float, arrival_s: np.ndarray, group: np.ndarray) -> float:
 @njit(cache=True)
 def _ecu_step(k: int, t_s: float, ecu: EcuArrays, ls: np.ndarray, log: LogArrays) -> None:
     """The ECU's drain and step at step ``k``: :meth:`hil.ecu.node.EcuNode.step`."""
-    ls[L_ECU_RECEIVED] += ls[L_ECU_QUEUED] - ls[L_ECU_IGNORED]
-    ls[L_ECU_IGNORED] = 0
+    # the frames in the ECU's queue are counted as it reads them (EcuNode.on_frame)
+    ls[L_ECU_RECEIVED] += ls[L_ECU_QUEUED]
+    ls[L_ECU_IGNORED] += ls[L_ECU_QUEUED_IGNORED]
     ls[L_ECU_QUEUED] = 0
+    ls[L_ECU_QUEUED_IGNORED] = 0
+    ls[L_LAST_ECU_STEP] = k
     for a in range(ecu.arrived.shape[0]):
         if ecu.arrived[a] != 0:
             ecu.arrival_s[a] = t_s

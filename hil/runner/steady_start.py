@@ -13,8 +13,10 @@ with ``ecu.injector.soi_to_ivc_deg=0``). :func:`settle` iterates instead:
    inputs in the order of :mod:`hil.io.command_input` (command, open-loop slots, scenario);
 3. the plant trimmed again under those inputs;
 
-until the command frame's bytes repeat (the commands travel quantised, so the fixed point is
-exact), or :class:`~hil.errors.ModelError` names the iteration count and the residual. Nothing
+until the ECU answers a trimmed state with the very command it was trimmed under (the commands
+travel quantised, so the fixed point is exact; from the second round on, each guess is a step of
+:data:`RELAXATION` towards the ECU's answer, rounded to the DBC's resolution), or
+:class:`~hil.errors.ModelError` names the iteration count and the residual. Nothing
 of the run itself is touched but the plant state, its inputs, the sensor state and the first
 record row: the run's ECU node, the codec's alive counters, the noise generator and the counts
 start as they would have.
@@ -38,6 +40,10 @@ from hil.runner.fused import record_row
 
 #: trim / ECU step rounds before giving up
 MAX_ITERATIONS: Final = 25
+#: the step from the command trimmed under towards the ECU's response to it (1: plain
+#: iteration): 0.6 nearly cancels the AMS swing (3-5 trims instead of 6-7; speed-density,
+#: whose fixed point is approached from one side, takes 4-12 either way)
+RELAXATION: Final = 0.6
 
 
 def ecu_command_at_start(dp: DataPath, cal: EcuCalibration, codec: Codec,
@@ -73,32 +79,58 @@ def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIO
     :param max_iterations: trim / ECU step rounds before giving up.
     :returns: the number of trims done.
     :raises ModelError: when the command does not settle, naming the iterations and the
-        residual (the largest change of each command in the last round), or when a trim fails.
+        residual (the change of each command in the last round). When a trim finds no steady
+        state under a command of the ECU (it cannot hold the engine there, e.g. a lean
+        calibration under load), the plant starts from the open-loop steady state instead and
+        an event ``steady_start_open_loop`` says why: the run then shows what the ECU does.
     """
     codec = Codec(dp.codec.map, dp.cfg.tree)
     actuators = ActuatorModel(dp.cfg.tree)
-    history: list[tuple[Commands, bytes]] = [ecu_command_at_start(dp, cal, codec, actuators)]
+    fed = ecu_command_at_start(dp, cal, codec, actuators)[0]  # at the open-loop trim
+    tried: list[Commands] = []
+    response = fed
     for n in range(1, max_iterations + 1):
-        cmd = history[-1][0]
-        dp.commands.compose(0.0, cmd, direct=True)
+        dp.commands.compose(0.0, fed, direct=True)
         try:
             dp.engine.trim(dp.u)
         except ModelError as err:
-            raise ModelError(f"initial: steady with the ECU: trim {n} under the ECU's t = 0 "
-                             f"command {_text(cmd)} failed: {err}") from err
+            _open_loop_start(dp, fed, err)
+            return n
         _restart_outputs(dp)
-        history.append(ecu_command_at_start(dp, cal, codec, actuators))
-        if history[-1][1] == history[-2][1]:
+        tried.append(fed)
+        response = ecu_command_at_start(dp, cal, codec, actuators)[0]
+        if response == fed:  # the plant is trimmed under exactly the command the ECU sends
             return n
-        # one code apart for ever (a command on the edge of a DBC step): the later one stands
-        if len(history) >= 3 and history[-1][1] == history[-3][1]:
-            return n
-    last, before = history[-1][0], history[-2][0]
+        # the next guess: a step towards the response (the pulse width alone, plain, swings
+        # about the fixed point with a factor of about -0.55 for AMS), on the DBC's grid
+        fed = response if n == 1 else _on_grid(codec, actuators, Commands(*(
+            f + RELAXATION * (r - f) for f, r in zip(fed, response, strict=True))))
+        if fed in tried:  # between two codes of a DBC step for ever: the ECU's one stands
+            fed = response
+            if fed in tried:
+                return n
     residual = ", ".join(f"{f} {abs(a - b):.6g}" for f, a, b in
-                         zip(Commands._fields, last, before, strict=True))
+                         zip(Commands._fields, response, tried[-1], strict=True))
     raise ModelError(f"initial: steady with the ECU: its t = 0 command did not settle in "
                      f"{max_iterations} iterations of trim and ECU step (residual of the last "
                      f"one: {residual})")
+
+
+def _on_grid(codec: Codec, actuators: ActuatorModel, cmd: Commands) -> Commands:
+    """``cmd`` as the command frame carries it (rounded to each signal's resolution), clamped."""
+    return actuators.limit(codec.decode_command(codec.encode_command(cmd, 0)))[0]
+
+
+def _open_loop_start(dp: DataPath, cmd: Commands, err: ModelError) -> None:
+    """No steady state under the ECU's command (an ECU that cannot hold the engine there): the
+    run starts from the open-loop steady state, as without an ECU, and says so in an event."""
+    dp.commands.compose(0.0, None, direct=True)
+    dp.engine.trim(dp.u)  # it was found once already by DataPath.initialise
+    _restart_outputs(dp)
+    dp.events.append({
+        "t_s": 0.0, "step": 0, "kind": "steady_start_open_loop",
+        "text": f"initial: steady: no steady state under the ECU's t = 0 command {_text(cmd)} "
+                f"({err}); the plant starts from the open-loop steady state"})
 
 
 def _restart_outputs(dp: DataPath) -> None:

@@ -3,6 +3,8 @@ t = 0 command (issue 12, item 3)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -52,4 +54,19 @@ def test_a_command_that_never_settles_is_named(monkeypatch: pytest.MonkeyPatch) 
     text = str(err.value)
     assert text.startswith("initial: steady with the ECU: its t = 0 command did not settle in "
                            f"{steady_start.MAX_ITERATIONS} iterations of trim and ECU step")
-    assert "pulse_width_ms 0.01" in text
+    assert "(residual of the last one: pulse_width_ms " in text
+
+
+def test_no_steady_state_under_the_ecu_starts_open_loop_with_an_event(tmp_path: Path) -> None:
+    # 25 % lean: the ECU cannot hold 56.6 N m at 10 deg (tests/verify's miscalibrated case)
+    path = tmp_path / "load.yaml"
+    path.write_text("duration_s: 0.05\ninitial: steady\n"
+                    "inputs: {throttle_deg: 10.0, load_torque_nm: 56.6}\n")
+    cfg = load_config(overrides=["ecu.injector.flow_g_s=3.25"])
+    r = simulate(cfg, load_scenario(str(path)), ecu="ams")
+    kinds = [e["kind"] for e in r.event_records]
+    assert kinds[0] == "steady_start_open_loop"
+    assert r.events[0].startswith("initial: steady: no steady state under the ECU's t = 0 "
+                                  "command (pulse_width_ms=")
+    assert r.events[0].endswith("; the plant starts from the open-loop steady state")
+    assert float(r["af_port"][0]) == pytest.approx(float(cfg.get("actuators.open_loop.target_af")))
