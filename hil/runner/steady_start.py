@@ -105,10 +105,10 @@ def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIO
         # about the fixed point with a factor of about -0.55 for AMS), on the DBC's grid
         fed = response if n == 1 else _on_grid(codec, actuators, Commands(*(
             f + RELAXATION * (r - f) for f, r in zip(fed, response, strict=True))))
-        if fed in tried:  # between two codes of a DBC step for ever: the ECU's one stands
+        if fed in tried:  # a guess seen before: try the ECU's own answer instead
             fed = response
-            if fed in tried:
-                return n
+            if fed in tried:  # two codes of a DBC step for ever: the last trim stands, under
+                return n  # a command one resolution step from the ECU's
     residual = ", ".join(f"{f} {abs(a - b):.6g}" for f, a, b in
                          zip(Commands._fields, response, tried[-1], strict=True))
     raise ModelError(f"initial: steady with the ECU: its t = 0 command did not settle in "
