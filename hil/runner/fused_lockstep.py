@@ -28,6 +28,7 @@ from hil.ecu import layout as elay
 from hil.ecu.node import EcuNode
 from hil.io import sensor_kernel as sk
 from hil.io.actuators import Commands
+from hil.runner import fused_lockstep_bundles as fb
 from hil.runner import fused_lockstep_kernel as fk
 from hil.runner.datapath import DataPath
 from hil.runner.fused import C_ROW, C_STEP, PlantArrays
@@ -162,7 +163,7 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
     if tr._next_due_ns is None:
         tr.start(dp.step_index * dp.dt_ns)
     assert tr._next_due_ns is not None
-    tx = fk.TxArrays(
+    tx = fb.TxArrays(
         np.array(tr.period_ns, dtype=np.int64), np.array(tr._next_due_ns, dtype=np.int64),
         table_rows, tables, np.array([f.counter_value for f in frames], dtype=np.int64),
         np.array([f.counter_modulus for f in frames], dtype=np.int64),
@@ -173,7 +174,7 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
         dp.sensors.measured, np.zeros(5, dtype=np.int64),
     )
     # ---- the ECU
-    kind = np.full(n_tx, fk.ECU_IGNORE, dtype=np.int64)
+    kind = np.full(n_tx, fb.ECU_IGNORE, dtype=np.int64)
     arrival_index = np.zeros(n_tx, dtype=np.int64)
     dec_i_parts, dec_f_parts = [], []
     status = node._status
@@ -181,11 +182,11 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
         entry = node._rx.get(f.frame_id)
         rows = (np.zeros((0, 4), np.int64), np.zeros((0, 2)))
         if entry is not None and entry[0] == f.dbc.is_extended:
-            kind[i], arrival_index[i] = fk.ECU_DECODE, entry[2]
+            kind[i], arrival_index[i] = fb.ECU_DECODE, entry[2]
             rows = _scaled_rows(entry[1]) or rows
         elif (status is not None and f.frame_id == status.frame_id
               and f.dbc.is_extended == status.is_extended):
-            kind[i] = fk.ECU_STATUS
+            kind[i] = fb.ECU_STATUS
         dec_i_parts.append(rows[0])
         dec_f_parts.append(rows[1])
     dec_i, dec_rows = _rows(dec_i_parts, 4, np.int64)
@@ -195,7 +196,7 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
     base = node._cmd_base - (1 << 64) if node._cmd_base >= 1 << 63 else node._cmd_base
     ref = node.ecu
     arrival = np.array(node._arrival, dtype=np.float64)
-    ecu = fk.EcuArrays(
+    ecu = fb.EcuArrays(
         kind, arrival_index, dec_rows, dec_i, dec_f, arrival, np.zeros(len(arrival), np.int64),
         np.array(node._fast, dtype=np.int64), np.array(node._slow, dtype=np.int64),
         ref._state, ref._cal, ref._tables, ref._offsets, node._latest, ref.out,
@@ -215,31 +216,31 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
     fs_slots, fs_values = _u_writes(
         lambda u: act.apply_fail_safe(u, cmd_in._fail_safe_cfg), n_u)
     n_meas = len(sk.MEASURED_SIGNALS)
-    rx = fk.RxArrays(
+    rx = fb.RxArrays(
         rx_rows[0], rx_rows[1], np.array(rxf.values, dtype=np.float64),
         int(rxf.counter is not None), int(rxf.counter_modulus),
         np.array(list(act.limits.values()), dtype=np.float64),
-        np.zeros(fk.N_CMD, dtype=np.int64), np.zeros(fk.N_CMD), act_tables, act_offsets,
+        np.zeros(fb.N_CMD, dtype=np.int64), np.zeros(fb.N_CMD), act_tables, act_offsets,
         np.array([act._flow_scale, act._iac_full_counts]),
         np.array(act._egr_area_by_code, dtype=np.float64),
         cmd_in._ol_slots.astype(np.int64), cmd_in._u_open_loop[cmd_in._ol_slots].copy(),
         fs_slots, fs_values, dp.extra[n_meas:], dp.extra[:n_meas],
     )
     # ---- the run state, the frame log and the events
-    ls = np.zeros(fk.N_LS, dtype=np.int64)
-    ls[fk.L_N_TOTAL], ls[fk.L_ECU_EVERY], ls[fk.L_DT_NS] = n_total, ecu_every, dp.dt_ns
-    ls[fk.L_STALLED] = int(dp.engine.stall_time_s is not None)
-    ls[fk.L_FAIL_SAFE] = int(cmd_in.fail_safe)
-    ls[fk.L_FS_ENTRIES] = cmd_in.fail_safe_entries
-    ls[fk.L_LAST_VALID_NS] = ls[fk.L_HIL_ALIVE_LAST] = fk.NONE
-    ls[fk.L_TIMEOUT_NS] = dp.receiver.timeout_ns
-    ls[fk.L_ECU_ALIVE] = node._alive
-    ls[fk.L_REJECTED] = dp.receiver.rejected_total()
-    ls[fk.L_TICK_MASK] = codec._tick_mask
-    ls[fk.L_RECORD_FRAMES] = int(writer is not None)
+    ls = np.zeros(fb.N_LS, dtype=np.int64)
+    ls[fb.L_N_TOTAL], ls[fb.L_ECU_EVERY], ls[fb.L_DT_NS] = n_total, ecu_every, dp.dt_ns
+    ls[fb.L_STALLED] = int(dp.engine.stall_time_s is not None)
+    ls[fb.L_FAIL_SAFE] = int(cmd_in.fail_safe)
+    ls[fb.L_FS_ENTRIES] = cmd_in.fail_safe_entries
+    ls[fb.L_LAST_VALID_NS] = ls[fb.L_HIL_ALIVE_LAST] = fb.NONE
+    ls[fb.L_TIMEOUT_NS] = dp.receiver.timeout_ns
+    ls[fb.L_ECU_ALIVE] = node._alive
+    ls[fb.L_REJECTED] = dp.receiver.rejected_total()
+    ls[fb.L_TICK_MASK] = codec._tick_mask
+    ls[fb.L_RECORD_FRAMES] = int(writer is not None)
     n_ecu = (n_total - dp.step_index) // ecu_every + 2
     cap = sum(due_cap) + n_ecu if writer is not None else 1
-    log = fk.LogArrays(np.zeros(cap, np.int64), np.zeros(cap, np.int64),
+    log = fb.LogArrays(np.zeros(cap, np.int64), np.zeros(cap, np.int64),
                        np.zeros((cap, 8), np.uint8), np.zeros((2 * n_ecu + 4, 2), np.int64),
                        np.zeros(1))
     # ---- the loop
@@ -251,22 +252,22 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
     dp.step_index, dp.rec_row = c.item(C_STEP), c.item(C_ROW)
     _write_back(dp, node, tx, ecu, rx, ls, log)
     if writer is not None:
-        _write_bus_log(dp, node, writer, log, int(ls[fk.L_N_LOG]))
-    if ls[fk.L_STOPPED_STATUS]:
-        dp.engine.check(int(ls[fk.L_STOPPED_STATUS]))  # raises ModelError
+        _write_bus_log(dp, node, writer, log, int(ls[fb.L_N_LOG]))
+    if ls[fb.L_STOPPED_STATUS]:
+        dp.engine.check(int(ls[fb.L_STOPPED_STATUS]))  # raises ModelError
 
 
 _EVENT_TEXT = {
-    fk.EV_ECU_ONLINE: ("ecu_online", "first valid ECU command at t = {:.4f} s"),
-    fk.EV_FAIL_SAFE_ENTERED: ("fail_safe_entered",
+    fb.EV_ECU_ONLINE: ("ecu_online", "first valid ECU command at t = {:.4f} s"),
+    fb.EV_FAIL_SAFE_ENTERED: ("fail_safe_entered",
                               "fail-safe entered at t = {:.4f} s (no valid ECU command)"),
-    fk.EV_FAIL_SAFE_LEFT: ("fail_safe_left",
+    fb.EV_FAIL_SAFE_LEFT: ("fail_safe_left",
                            "fail-safe left at t = {:.4f} s (valid ECU commands again)"),
 }
 
 
-def _write_back(dp: DataPath, node: EcuNode, tx: fk.TxArrays, ecu: fk.EcuArrays,
-                rx: fk.RxArrays, ls: np.ndarray, log: fk.LogArrays) -> None:
+def _write_back(dp: DataPath, node: EcuNode, tx: fb.TxArrays, ecu: fb.EcuArrays,
+                rx: fb.RxArrays, ls: np.ndarray, log: fb.LogArrays) -> None:
     """The kernel's counts and state into the Python objects (the run's report reads them)."""
     tr, cmd_in, rcv = dp.transmitter, dp.commands, dp.receiver
     tr._next_due_ns = tx.next_due_ns.tolist()
@@ -278,41 +279,41 @@ def _write_back(dp: DataPath, node: EcuNode, tx: fk.TxArrays, ecu: fk.EcuArrays,
         cnt["sent"] += int(tx.counts[i, 1])
     rxf = next(iter(dp.codec.command_frames.values()))
     rc = rcv.counters[rxf.name]
-    rc["received"] += int(ls[fk.L_RX_RECEIVED])
-    rc["accepted"] += int(ls[fk.L_RX_ACCEPTED])
-    rc["stale_counter"] += int(ls[fk.L_RX_STALE])
-    rc["out_of_range"] += int(ls[fk.L_RX_OOR])
+    rc["received"] += int(ls[fb.L_RX_RECEIVED])
+    rc["accepted"] += int(ls[fb.L_RX_ACCEPTED])
+    rc["stale_counter"] += int(ls[fb.L_RX_STALE])
+    rc["out_of_range"] += int(ls[fb.L_RX_OOR])
     for name, n in zip(Commands._fields, rx.clamped.tolist(), strict=True):
         cmd_in.actuators.clamped[name] += n
-    if ls[fk.L_HAVE_CMD]:
+    if ls[fb.L_HAVE_CMD]:
         rcv.latest = Commands(*rx.latest.tolist())
-    if ls[fk.L_LAST_VALID_NS] != fk.NONE:
-        rcv.last_valid_ns = int(ls[fk.L_LAST_VALID_NS])
-    rcv.timeouts += int(ls[fk.L_TIMEOUTS])
-    rcv._timed_out = bool(ls[fk.L_TIMED_OUT])
+    if ls[fb.L_LAST_VALID_NS] != fb.NONE:
+        rcv.last_valid_ns = int(ls[fb.L_LAST_VALID_NS])
+    rcv.timeouts += int(ls[fb.L_TIMEOUTS])
+    rcv._timed_out = bool(ls[fb.L_TIMED_OUT])
     alive = rcv._alive.get(rxf.frame_id)
     if alive is not None:
-        last = int(ls[fk.L_HIL_ALIVE_LAST])
-        alive.last = None if last == fk.NONE else last
-    cmd_in.fail_safe = bool(ls[fk.L_FAIL_SAFE])
-    cmd_in.fail_safe_entries = int(ls[fk.L_FS_ENTRIES])
-    cmd_in._applied = rcv.latest if ls[fk.L_APPLIED] else None
-    node._alive = int(ls[fk.L_ECU_ALIVE])
+        last = int(ls[fb.L_HIL_ALIVE_LAST])
+        alive.last = None if last == fb.NONE else last
+    cmd_in.fail_safe = bool(ls[fb.L_FAIL_SAFE])
+    cmd_in.fail_safe_entries = int(ls[fb.L_FS_ENTRIES])
+    cmd_in._applied = rcv.latest if ls[fb.L_APPLIED] else None
+    node._alive = int(ls[fb.L_ECU_ALIVE])
     node._arrival = ecu.arrival_s.tolist()
-    node.counts["received"] += int(ls[fk.L_ECU_RECEIVED])
-    node.counts["ignored"] += int(ls[fk.L_ECU_IGNORED])
-    node.counts["sent"] += int(ls[fk.L_ECU_SENT])
-    if ls[fk.L_ECU_SENT] > 0:
+    node.counts["received"] += int(ls[fb.L_ECU_RECEIVED])
+    node.counts["ignored"] += int(ls[fb.L_ECU_IGNORED])
+    node.counts["sent"] += int(ls[fb.L_ECU_SENT])
+    if ls[fb.L_ECU_SENT] > 0:
         node._stepped = True
-        node._now_s = int(ls[fk.L_LAST_ECU_STEP]) * dp.dt_s
+        node._now_s = int(ls[fb.L_LAST_ECU_STEP]) * dp.dt_s
     node._frame.data = bytearray(ecu.payload[: node._command.length].tobytes())
-    if ls[fk.L_STATUS_SENT] and node._status is not None:  # informative: the latest status
-        i = int(ls[fk.L_STATUS_SENT]) - 1
+    if ls[fb.L_STATUS_SENT] and node._status is not None:  # informative: the latest status
+        i = int(ls[fb.L_STATUS_SENT]) - 1
         node.hil_status.update(node._status.decode(bytes(tx.payload[i, : tx.length[i]])))
     dp.sensors._counts[:] = tx.adc_counts
     dt_s = dp.dt_s
-    for kind, step in log.events[: min(int(ls[fk.L_N_EVENTS]), log.events.shape[0])].tolist():
-        if kind == fk.EV_ENGINE_STALLED:
+    for kind, step in log.events[: min(int(ls[fb.L_N_EVENTS]), log.events.shape[0])].tolist():
+        if kind == fb.EV_ENGINE_STALLED:
             t = float(log.stall_time_s[0])
             dp.engine.stall_time_s = t
             dp.events.append({"t_s": t, "step": step, "kind": "engine_stalled",
@@ -323,7 +324,7 @@ def _write_back(dp: DataPath, node: EcuNode, tx: fk.TxArrays, ecu: fk.EcuArrays,
         dp.events.append({"t_s": t_s, "step": step, "kind": name, "text": text.format(t_s)})
 
 
-def _write_bus_log(dp: DataPath, node: EcuNode, writer: can.Listener, log: fk.LogArrays,
+def _write_bus_log(dp: DataPath, node: EcuNode, writer: can.Listener, log: fb.LogArrays,
                    n: int) -> None:
     """Every frame of the run through the writer, in bus order, stamped in virtual time."""
     frames = dp.codec.tx_frames
@@ -332,7 +333,7 @@ def _write_bus_log(dp: DataPath, node: EcuNode, writer: can.Listener, log: fk.Lo
     dt_s = dp.dt_s
     for step, index, data in zip(log.step[:n].tolist(), log.frame[:n].tolist(), log.data[:n],
                                  strict=True):
-        tmpl, length = (cmd, node._command.length) if index == fk.LOG_COMMAND else templates[index]
+        tmpl, length = (cmd, node._command.length) if index == fb.LOG_COMMAND else templates[index]
         writer.on_message_received(can.Message(
             timestamp=step * dt_s, arbitration_id=tmpl.arbitration_id,
             is_extended_id=tmpl.is_extended_id, is_fd=tmpl.is_fd, dlc=tmpl.dlc,
