@@ -19,10 +19,10 @@ from typing import Any
 
 import can
 
-from hil.can.settings import load_can
 from hil.config import Config
 from hil.ecu.calibration import calibration_from_config
 from hil.ecu.node import EcuNode
+from hil.runner import fused_lockstep, steady_start
 from hil.runner.datapath import DataPath
 from hil.runner.lockstep_bus import LockstepBus
 from hil.runner.recorder import SimResult
@@ -78,16 +78,23 @@ def simulate(
     dp.initialise()
     n_total = round(length_s / dp.dt_s)
     # the ECU and its bus are set up, like the data path, before the clock starts
+    if ecu is not None and scenario.initial.mode == "steady":  # under the ECU's t = 0 command
+        steady_start.settle(dp, calibration_from_config(with_fuel_mode(cfg.tree, ecu)))
     lockstep = None if ecu is None else _Lockstep(dp, ecu, bus_log)
+    # the fused lockstep loop when the run needs no Python data path (hil.runner.fused_lockstep)
+    slow_reason = None if lockstep is None else fused_lockstep.unsupported(dp, lockstep.node)
     wall0 = time.perf_counter()
     if lockstep is None:
         _run_plant(dp, n_total)
+    elif slow_reason is None:
+        lockstep.run_fused(n_total)
     else:
         lockstep.run(n_total)
     wall_s = time.perf_counter() - wall0
     sim_s = dp.step_index * dp.dt_s
     info = {
         "mode": "plant, ideal fuel" if ecu is None else f"lockstep, ECU {ecu}",
+        "lockstep_path": None if ecu is None else (slow_reason or "fused"),
         "dt_s": dp.dt_s,
         "record_period_s": dp.record_period_s,
         "seed": seed,
@@ -139,7 +146,9 @@ class _Lockstep:
             Path(bus_log).parent.mkdir(parents=True, exist_ok=True)
             self.writer = can.Logger(str(bus_log))
         cal = calibration_from_config(with_fuel_mode(dp.cfg.tree, fuel_mode))
-        self.node = EcuNode(load_can(dp.cfg.tree), cal)
+        # the signal map the data path's codec resolved from ``can`` (loading the DBC again
+        # cost as much as the whole fused run of the paper example)
+        self.node = EcuNode(dp.codec.map, cal)
         self.ecu_every = max(1, round(cal.period_s / dp.dt_s))
         #: (steps to run, step of the snapshot or -1) per chunk start, by its phase in the
         #: schedule's hyperperiod (lockstep never skips a due time, so the plan repeats)
@@ -194,6 +203,16 @@ class _Lockstep:
             hil_bus.shutdown()
             self.raw_hil_bus.shutdown()
             ecu_bus.shutdown()
+            if self.writer is not None:
+                self.writer.stop()
+
+    def run_fused(self, n_total: int) -> None:
+        """:meth:`run` in one njit call (:func:`hil.runner.fused_lockstep.run_fused`)."""
+        try:
+            fused_lockstep.run_fused(self.dp, self.node, n_total, self.ecu_every, self.writer)
+        finally:
+            self.hil_bus.shutdown()
+            self.ecu_bus.shutdown()
             if self.writer is not None:
                 self.writer.stop()
 
