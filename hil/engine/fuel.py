@@ -41,29 +41,32 @@ def injected_fuel(
     ``ideal_af > 0``: ``mdot_fi = mdot_ao / ideal_af`` and ``pw = INJ^-1(m_inj)``; otherwise the
     given fuel per pulse and pulse width.
     """
-    return injection_tab(p, p.tables, speed_rad_s, mdot_ao_kg_s, ideal_af, fuel_per_pulse_kg,
-                         pw_s)
+    return injection_tab(p.tables, p.inj_inv_at, p.inj_inv_n, p.ncyl, speed_rad_s, mdot_ao_kg_s,
+                         ideal_af, fuel_per_pulse_kg, pw_s)
 
 
 @njit(cache=True, error_model="numpy")
 def injection_tab(
-    p: EngineParams,
     tab: np.ndarray,
+    inj_inv_at: int,
+    inj_inv_n: int,
+    ncyl: float,
     speed_rad_s: float,
     mdot_ao_kg_s: float,
     ideal_af: float,
     fuel_per_pulse_kg: float,
     pw_s: float,
 ) -> tuple[float, float]:
-    """Core of :func:`injected_fuel` with the packed tables passed explicitly."""
+    """Core of :func:`injected_fuel`: the packed tables, the inverse injector table's offset and
+    length in them and the cylinder count instead of the whole record (cheap to call)."""
     if ideal_af > 0.0:
         mdot_fi = mdot_ao_kg_s / ideal_af
         if speed_rad_s > 0.0:
-            m_inj = mdot_fi * 4.0 * math.pi / (speed_rad_s * p.ncyl)
+            m_inj = mdot_fi * 4.0 * math.pi / (speed_rad_s * ncyl)
         else:
             m_inj = 0.0
-        return mdot_fi, lookup1(tab, p.inj_inv_at, p.inj_inv_n, m_inj)
-    mdot_fi = max(fuel_per_pulse_kg, 0.0) * p.ncyl * max(speed_rad_s, 0.0) / (4.0 * math.pi)
+        return mdot_fi, lookup1(tab, inj_inv_at, inj_inv_n, m_inj)
+    mdot_fi = max(fuel_per_pulse_kg, 0.0) * ncyl * max(speed_rad_s, 0.0) / (4.0 * math.pi)
     return mdot_fi, pw_s
 
 

@@ -124,18 +124,22 @@ def _outputs(
 
     # air in (A) and out (B)
     m_thr, m_iac, m_leak = air_in_tab(
-        p, tab, u[lay.U_THROTTLE_DEG], u[lay.U_IAC_FLOW_STD_KG_S],
+        tab, p.tc_at, p.tc_n, p.pri_at, p.pri_n, p.pstd_kpa, p.tstd_k, p.max_throttle_kg_s,
+        p.r_j_kg_k, p.psi_choked, u[lay.U_THROTTLE_DEG], u[lay.U_IAC_FLOW_STD_KG_S],
         p.leak_area_m2 + u[lay.U_LEAK_AREA_M2], pamb, tamb, pman,
     )
     m_ai = m_thr + m_iac + m_leak
-    m_port, eta_v = port_flow_tab(p, tab, w, pman)
+    m_port, eta_v = port_flow_tab(
+        tab, p.ve_at, p.ve_nx, p.ve_ny, p.c1_kg_k_kpa_rad, p.tman_k, w, pman
+    )
     m_ao = (1.0 - x_egr) * m_port
     m_egro = x_egr * m_port
 
     # injection (C): this step's sample, then the delayed fuel paths
     soi = u[lay.U_SOI_IVC_DEG]
     m_fi, pw_s = injection_tab(
-        p, tab, w, m_ao, u[lay.U_IDEAL_AF], u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
+        tab, p.inj_inv_at, p.inj_inv_n, p.ncyl, w, m_ao, u[lay.U_IDEAL_AF],
+        u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S],
     )
     gamma = gamma_fast_before_ivc(pw_s, w, soi)
     row = ring_begin(hist, x, X_RING, t)
@@ -163,16 +167,27 @@ def _outputs(
     af_d = ring_read(hist, x, X_RING, np.int64(H_AF), dt_it, dt_s)
     pman_d = ring_read(hist, x, X_RING, np.int64(H_MAP), dt_it, dt_s)
     if u[lay.U_SPARK_MBT] > 0.0:
-        spark = mbt_tab(p, tab, w, pman, x_egr)
+        spark = mbt_tab(
+            tab, p.mbt_at, p.mbt_nx, p.mbt_ny, p.egr_mbt_at, p.egr_mbt_n, w, pman, x_egr
+        )
     else:
         spark = u[lay.U_SPARK_DEG]
-    t_ind, afi, sigma_mbt = indicated_tab(p, tab, w, pman_d, m_ao_d, af_d, spark, x_egr)
-    t_fp = friction_tab(p, tab, w, pman)
+    t_ind, afi, sigma_mbt = indicated_tab(
+        tab, p.mbt_at, p.mbt_nx, p.mbt_ny, p.egr_mbt_at, p.egr_mbt_n, p.etaf_at, p.etaf_nx,
+        p.etaf_ny, p.afi_at, p.afi_n, p.si_at, p.si_n, p.qlhv_j_kg, p.af_stoich,
+        w, pman_d, m_ao_d, af_d, spark, x_egr,
+    )
+    t_fp = friction_tab(tab, p.tfp_at, p.tfp_nx, p.tfp_ny, w, pman)
     t_load = u[lay.U_LOAD_TORQUE_NM]
 
     # exhaust and EGR (E)
-    pexh, texh = exhaust_tab(p, tab, w, pman, m_port + m_fo, pamb)
-    m_egri = orifice_tab(p, tab, u[lay.U_EGR_CDA_M2], pexh, texh, pman)
+    pexh, texh = exhaust_tab(
+        tab, p.texh_at, p.texh_nx, p.texh_ny, p.k_exh_kpa_s2_kg2, p.texh_ref_k, w, pman,
+        m_port + m_fo, pamb,
+    )
+    m_egri = orifice_tab(
+        tab, p.pri_at, p.pri_n, p.r_j_kg_k, p.psi_choked, u[lay.U_EGR_CDA_M2], pexh, texh, pman
+    )
     dt_ego = p.ego_event_delay_deg * s_per_deg + p.ego_transport_delay_s
     af_exh = ring_read(hist, x, X_RING, np.int64(H_AF), dt_ego, dt_s)
 

@@ -74,24 +74,39 @@ def _steady_point(
     pamb = u[lay.U_PAMB_KPA]
     tamb = u[lay.U_TAMB_K]
     m_thr, m_iac, m_leak = air_in_tab(
-        p, tab, u[lay.U_THROTTLE_DEG], u[lay.U_IAC_FLOW_STD_KG_S],
+        tab, p.tc_at, p.tc_n, p.pri_at, p.pri_n, p.pstd_kpa, p.tstd_k, p.max_throttle_kg_s,
+        p.r_j_kg_k, p.psi_choked, u[lay.U_THROTTLE_DEG], u[lay.U_IAC_FLOW_STD_KG_S],
         p.leak_area_m2 + u[lay.U_LEAK_AREA_M2], pamb, tamb, pman,
     )
     m_ai = m_thr + m_iac + m_leak
-    m_port, _ = port_flow_tab(p, tab, w, pman)
+    m_port, _ = port_flow_tab(
+        tab, p.ve_at, p.ve_nx, p.ve_ny, p.c1_kg_k_kpa_rad, p.tman_k, w, pman
+    )
     m_ao = (1.0 - x_egr) * m_port
     m_fi, _ = injection_tab(
-        p, tab, w, m_ao, u[lay.U_IDEAL_AF], u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
+        tab, p.inj_inv_at, p.inj_inv_n, p.ncyl, w, m_ao, u[lay.U_IDEAL_AF],
+        u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S],
     )
-    pexh, texh = exhaust_tab(p, tab, w, pman, m_port + m_fi, pamb)
-    m_egri = orifice_tab(p, tab, u[lay.U_EGR_CDA_M2], pexh, texh, pman)
+    pexh, texh = exhaust_tab(
+        tab, p.texh_at, p.texh_nx, p.texh_ny, p.k_exh_kpa_s2_kg2, p.texh_ref_k, w, pman,
+        m_port + m_fi, pamb,
+    )
+    m_egri = orifice_tab(
+        tab, p.pri_at, p.pri_n, p.r_j_kg_k, p.psi_choked, u[lay.U_EGR_CDA_M2], pexh, texh, pman
+    )
     af = min(m_ao / m_fi, AF_NO_FUEL) if m_fi > 1e-12 else AF_NO_FUEL
     if u[lay.U_SPARK_MBT] > 0.0:
-        spark = mbt_tab(p, tab, w, pman, x_egr)
+        spark = mbt_tab(
+            tab, p.mbt_at, p.mbt_nx, p.mbt_ny, p.egr_mbt_at, p.egr_mbt_n, w, pman, x_egr
+        )
     else:
         spark = u[lay.U_SPARK_DEG]
-    t_ind, _, _ = indicated_tab(p, tab, w, pman, m_ao, af, spark, x_egr)
-    t_net = t_ind - friction_tab(p, tab, w, pman) - u[lay.U_LOAD_TORQUE_NM]
+    t_ind, _, _ = indicated_tab(
+        tab, p.mbt_at, p.mbt_nx, p.mbt_ny, p.egr_mbt_at, p.egr_mbt_n, p.etaf_at, p.etaf_nx,
+        p.etaf_ny, p.afi_at, p.afi_n, p.si_at, p.si_n, p.qlhv_j_kg, p.af_stoich,
+        w, pman, m_ao, af, spark, x_egr,
+    )
+    t_net = t_ind - friction_tab(tab, p.tfp_at, p.tfp_nx, p.tfp_ny, w, pman) - u[lay.U_LOAD_TORQUE_NM]
     return m_ai + m_egri - m_port, t_net, m_ai, m_egri, m_ao, m_fi
 
 
@@ -147,7 +162,8 @@ def _set_steady(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, w:
     r = _steady_point(p, u, w, pman, x_egr)
     m_ao = r[4]
     m_fi, pw_s = injection_tab(
-        p, p.tables, w, m_ao, u[lay.U_IDEAL_AF], u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S]
+        p.tables, p.inj_inv_at, p.inj_inv_n, p.ncyl, w, m_ao, u[lay.U_IDEAL_AF],
+        u[lay.U_FUEL_PER_PULSE_KG], u[lay.U_PW_S],
     )
     gamma = gamma_fast_before_ivc(pw_s, w, u[lay.U_SOI_IVC_DEG])
     st.x[X_SPEED_RAD_S] = w
