@@ -44,6 +44,7 @@ from hil.engine import layout as lay
 from hil.engine.kernel import EngineState, step
 from hil.engine.model import EngineModel, default_inputs
 from hil.engine.params import EngineParams, params_from_config
+
 try:
     from hil.jit import compile_notice
 except ImportError:  # a tree from before the compile notice (run with --root)

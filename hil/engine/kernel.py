@@ -7,17 +7,22 @@ in the state vector as exact integers, so the state is two arrays. ``step`` is `
 exactly ``(EngineState, EngineParams, float64[::1], float, float64[::1])`` so other layers can
 call it from their own njit loops. It never allocates and returns a ``layout.STATUS_*`` code.
 
-Speed and compile time: the step takes the arrays out of the tuples once and calls the subsystem
-cores (``*_tab``), which are functions of their own, compiled once and shared by ``step``,
-``evaluate`` and the trim; LLVM inlines most of them. Numba's own IR inlining (``inline="always"``)
-copies a function into every call site and re-runs Numba's passes on the copy; with the whole tree
-inlined into each caller the first compile took over three minutes of CPU (``step`` 87 s,
-``evaluate`` 77 s, the trim 29 s), so it is kept to the leaves of the hot path: the table
-look-ups (into the cores) and the delay-line reads (into the step core). Each kernel
-is compiled for one signature: a literal argument (a module constant such as a delay channel
-``H_*``) would compile a non-inlined callee once per value, so channels are passed as
-``np.int64(H_*)``, which Numba types as a plain ``int64``. The numpy error model makes a division
-by zero an ``inf``/``nan`` that the state guard reports instead of an exception.
+Speed and compile time: the physics (``_outputs``) is written once and inlined by Numba into
+``step`` alone; ``evaluate`` runs ``step`` and puts the states back, so the physics has one
+compiled copy, the one the runners call. It calls the subsystem cores (``*_tab`` in flows, fuel
+and torque), functions of their own compiled once and shared with the trim, which take the table
+array, their tables' offsets and the few constants they use. They never take the whole
+:class:`~hil.engine.params.EngineParams`: a non-inlined njit call passes a tuple field by field,
+and with the 56-field record each core call cost more than its physics (the step went from 440 to
+750 ns of CPU when the cores stopped being inlined; with the slim signatures it is back near
+440). Numba's IR inlining (``inline="always"``) copies a function into every call site and
+re-runs Numba's passes on the copy, so it is kept to the physics (one caller) and the leaves of
+the hot path (table look-ups, delay-line reads); with the whole tree inlined into each caller the
+first compile took over three minutes of CPU. Each kernel is compiled for one signature: a
+literal argument (a module constant such as a delay channel ``H_*``) would compile a non-inlined
+callee once per value, so channels are passed as ``np.int64(H_*)``, which Numba types as a plain
+``int64``. The numpy error model makes a division by zero an ``inf``/``nan`` that the state guard
+reports instead of an exception.
 
 Timing of ``y``: states (speed, MAP, x_egr, film, crank, time) are the values *after* the step;
 flows and torques are the values the step used (evaluated at its start). At a steady state the two
@@ -97,7 +102,7 @@ def new_state(p: EngineParams, dt_s: float) -> EngineState:
     return st
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _outputs(
     x: np.ndarray,
     hist: np.ndarray,
@@ -109,10 +114,10 @@ def _outputs(
 ) -> tuple[float, float, float, float]:
     """Fill ``y`` at the current state; return the derivatives (d_w, d_pman, d_xegr, d_fs1).
 
-    The common part of ``step`` and ``evaluate``, with the arrays passed explicitly: they take
-    them out of the state and parameter tuples once (every array taken out of a tuple costs an
-    atomic reference-count pair). One function for both, not a ``commit`` flag: a literal
-    ``True``/``False`` argument would make Numba compile it twice.
+    The physics of ``step``, with the arrays passed explicitly: the step takes them out of the
+    state and parameter tuples once (every array taken out of a tuple costs an atomic
+    reference-count pair). Inlined into ``step`` by Numba (its only caller; ``evaluate`` runs
+    ``step``): as a call of its own it took the 56-field record by value once per step.
     """
     w = x[X_SPEED_RAD_S]
     pman = x[X_MAP_KPA]
@@ -240,9 +245,35 @@ def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np
     """Fill ``y`` at the current state without advancing it (``y[Y_TIME_S]`` = current time).
 
     It writes the current sample into the delay lines (the same one the next ``step`` writes).
+    It runs :func:`step` and puts the states back (one compiled copy of the physics, the one the
+    runners use, instead of a second one); the outputs that ``step`` sets from the new states are
+    then set from the current ones, with the same expressions as ``_outputs``.
     """
-    _outputs(st.x, st.hist, p, p.tables, u, dt_s, y)
-    return lay.STATUS_STALLED if st.x[X_STALLED] != 0.0 else lay.STATUS_OK
+    x = st.x
+    w = x[X_SPEED_RAD_S]
+    pman = x[X_MAP_KPA]
+    x_egr = x[X_EGR_FRACTION]
+    fs1 = x[X_FUEL_SLOW_KG_S]
+    crank = x[X_CRANK_DEG]
+    t = x[X_TIME_S]
+    stalled = x[X_STALLED]
+    step(st, p, u, dt_s, y)
+    x[X_SPEED_RAD_S] = w
+    x[X_MAP_KPA] = pman
+    x[X_EGR_FRACTION] = x_egr
+    x[X_FUEL_SLOW_KG_S] = fs1
+    x[X_CRANK_DEG] = crank
+    x[X_TIME_S] = t
+    x[X_STALLED] = stalled
+    y[lay.Y_TIME_S] = t
+    y[lay.Y_SPEED_RAD_S] = w
+    y[lay.Y_SPEED_RPM] = w * 30.0 / math.pi
+    y[lay.Y_MAP_KPA] = pman
+    y[lay.Y_X_EGR] = x_egr
+    y[lay.Y_M_FILM_KG] = p.tau_film_s * fs1
+    y[lay.Y_STALLED] = stalled
+    y[lay.Y_CRANK_DEG] = crank
+    return lay.STATUS_STALLED if stalled != 0.0 else lay.STATUS_OK
 
 
 @njit(cache=True, error_model="numpy")

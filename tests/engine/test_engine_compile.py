@@ -3,7 +3,9 @@
 Numba compiles a function called from njit code once per distinct argument type, and a module
 constant passed as an argument is a *literal* type (``Literal[int](3)``): passing the delay
 channels ``H_*`` directly would compile ``ring_read`` six times, a ``True``/``False`` flag the
-step core twice. These tests pin the structure that keeps the first compile short.
+step core twice. These tests pin the structure that keeps the first compile short: the physics
+is compiled once, inlined into ``step`` (``evaluate`` runs ``step``), and the subsystem cores
+once each, shared by ``step`` and the trim.
 """
 
 from __future__ import annotations
@@ -45,8 +47,9 @@ def test_step_evaluate_and_trim_share_one_compiled_core() -> None:
     y_eval = np.empty(lay.N_Y)
     assert _twin(kernel.evaluate)(m.st, p, u, 5e-4, y_eval) == lay.STATUS_OK
     assert _twin(kernel.step)(m.st, p, u, 5e-4, m.y) == lay.STATUS_OK
-    # evaluate and step both run the same core (no True/False flag that compiles it twice)
-    assert len(kernel._outputs.signatures) == 1
+    # evaluate runs the step (one compiled copy of the physics, inlined into step alone)
+    assert len(kernel.step.signatures) == 1
+    assert not kernel._outputs.signatures
     # the delay channel reaches ring_read as a plain int64, never as a literal per channel
     assert 3 not in _literal_positions(delay.ring_read)
     # the trim is built from the kernel's own *_tab cores (compiled once, shared with step)
@@ -54,7 +57,6 @@ def test_step_evaluate_and_trim_share_one_compiled_core() -> None:
     pman, x_egr = _twin(trim._manifold_balance)(p, u, w)
     assert len(trim._steady_point.signatures) == 1
     _twin(trim._steady_point)(p, u, w, pman, x_egr)
-    _twin(kernel._outputs)(m.st.x, m.st.hist, p, p.tables, u, 5e-4, y_eval)
     for core in (flows.air_in_tab, flows.port_flow_tab, flows.exhaust_tab, flows.orifice_tab,
                  fuel.injection_tab, torque.indicated_tab, torque.friction_tab, torque.mbt_tab):
         assert len(core.signatures) == 1, core.py_func.__name__
