@@ -177,8 +177,11 @@ def side_by_side(args: argparse.Namespace) -> None:
     ref = statistics.median(r["step_cpu_ns"] for r in runs[0])
     for root, rs in zip(roots, runs, strict=True):
         med = [statistics.median(r[k] for r in rs) for k in keys]
+        # the ratio within each round (the neighbours' load is about the same for both trees)
+        pair = statistics.median(r["step_cpu_ns"] / r0["step_cpu_ns"]
+                                 for r, r0 in zip(rs, runs[0], strict=True))
         print(f"{str(root)[-40:]:40s} " + " ".join(f"{v:11.1f}" for v in med)
-              + f"  {med[1] / ref:14.3f}")
+              + f"  {med[1] / ref:14.3f} (per round {pair:.3f})")
 
 
 if __name__ == "__main__":
