@@ -13,12 +13,14 @@ compiled copy, the one the runners call. It calls the subsystem cores (``*_tab``
 and torque), functions of their own compiled once and shared with the trim, which take the table
 array, their tables' offsets and the few constants they use. They never take the whole
 :class:`~hil.engine.params.EngineParams`: a non-inlined njit call passes a tuple field by field,
-and with the 56-field record each core call cost more than its physics (the step went from 440 to
-750 ns of CPU when the cores stopped being inlined; with the slim signatures it is back near
-440). Numba's IR inlining (``inline="always"``) copies a function into every call site and
-re-runs Numba's passes on the copy, so it is kept to the physics (one caller) and the leaves of
-the hot path (table look-ups, delay-line reads); with the whole tree inlined into each caller the
-first compile took over three minutes of CPU. Each kernel is compiled for one signature: a
+and with the 56-field record each core call cost more than its physics (``scripts/bench_kernel.py
+--root``: about 440 ns of CPU per step with everything inlined, 750 ns with the cores called
+taking the record, 520 ns with slim cores, 450-480 ns with the physics inlined into the step as
+well, interleaved on a busy host). Numba's IR inlining (``inline="always"``) copies a function
+into every call site and re-runs Numba's passes on the copy, so it is kept to the physics (one
+caller) and the leaves of the hot path (table look-ups, delay-line reads); with the whole tree
+inlined into each caller the first compile took over three minutes of CPU, with the cores inlined
+into the physics and the trim 2.5 times as long as without. Each kernel is compiled for one signature: a
 literal argument (a module constant such as a delay channel ``H_*``) would compile a non-inlined
 callee once per value, so channels are passed as ``np.int64(H_*)``, which Numba types as a plain
 ``int64``. The numpy error model makes a division by zero an ``inf``/``nan`` that the state guard
