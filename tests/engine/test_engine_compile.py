@@ -46,7 +46,9 @@ def test_step_evaluate_and_trim_share_one_compiled_core() -> None:
     assert _twin(trim.trim_nb)(m.st, p, u, 5e-4) == trim.TRIM_OK
     y_eval = np.empty(lay.N_Y)
     assert _twin(kernel.step)(m.st, p, u, 5e-4, m.y) == lay.STATUS_OK
-    # evaluate runs the step (one compiled copy of the physics, inlined into step alone)
+    # evaluate runs the step (one compiled copy of the physics, inlined into step alone): with
+    # the step called as the runners call it, there is still one specialisation of it
+    assert kernel.step(m.st, p, u, 5e-4, m.y) == lay.STATUS_OK
     assert kernel.evaluate(m.st, p, u, 5e-4, y_eval) == lay.STATUS_OK
     assert len(kernel.step.signatures) == 1
     assert not kernel._outputs.signatures
