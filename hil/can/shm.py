@@ -14,17 +14,20 @@ way (python-can's ``can.interface`` entry point, declared in hil's ``pyproject.t
 It behaves like one CAN bus:
 
 - every frame reaches every other node attached to the channel, all in one total order: the
-  segment's sequence number, assigned under the writers' lock;
+  segment's sequence number, claimed with one atomic compare-and-swap (the compiled lock-free
+  ring, :mod:`hil.can._shm_ring`) or under the writers' ``flock`` (the pure-Python fallback);
 - the sender sees its own frame only with ``receive_own_messages=True`` (then ``is_rx`` False);
 - one clock stamps every frame: ``CLOCK_MONOTONIC`` (:func:`time.monotonic_ns`, which on Linux is
-  also :func:`time.perf_counter`'s clock and shared by all processes), taken under the lock, so
-  timestamps never decrease along the sequence;
+  also :func:`time.perf_counter`'s clock and shared by all processes), taken together with the
+  sequence number, so timestamps never decrease along the sequence;
 - classic and FD frames (up to 64 bytes, ``bitrate_switch``, ``error_state_indicator``), remote
   and error frames, 11- and 29-bit identifiers; python-can's filters (in software, by
   :class:`can.BusABC`);
 - a reader that falls more than the ring behind loses the oldest frames, like a controller
   overrun: counted in :attr:`ShmBus.stats` (``frames_lost_overrun``) and logged once;
-- a node killed with SIGKILL leaves the bus working (the kernel drops its lock); the segment is
+- a node killed with SIGKILL leaves the bus working (its claimed, unpublished frame is skipped by
+  the readers and its slot taken over by the next writer; the fallback's lock is dropped by the
+  kernel); the segment is
   unlinked when the last node shuts down, and one left by crashed runs (every registered pid
   dead) is reinitialised by the next attach.
 
@@ -55,6 +58,7 @@ from hil.can.shm_segment import (
     SLOT_BYTES,
     W_BUS_BUSY_NS,
     W_BUS_FREE_NS,
+    W_PUBLISHED,
     W_WRITE_SEQ,
     Segment,
     list_channels,
@@ -71,6 +75,7 @@ _LOCK_UN = fcntl.LOCK_UN
 _now_ns = time.monotonic_ns
 _pack_body = SLOT_BODY.pack_into
 _unpack_body = SLOT_BODY.unpack_from
+_new_message = Message.__new__
 
 DEFAULT_CHANNEL = "shm0"
 
@@ -89,6 +94,12 @@ if hasattr(os, "register_at_fork"):
 
 # slot flag bits
 F_EXT, F_RTR, F_ERR, F_FD, F_BRS, F_ESI = 1, 2, 4, 8, 16, 32
+#: flag bits -> (is_extended_id, is_remote_frame, is_error_frame, is_fd, bitrate_switch,
+#: error_state_indicator): one index instead of six bool() calls per received frame
+_FLAG_BITS = tuple(tuple(bool(f & bit) for bit in (F_EXT, F_RTR, F_ERR, F_FD, F_BRS, F_ESI))
+                   for f in range(64))
+#: a reader waits this long for a claimed frame before it checks whether its writer still lives
+_STALL_CHECK_NS = 2_000_000
 
 @dataclass
 class ShmBusStats:
@@ -102,6 +113,9 @@ class ShmBusStats:
     #: frames published that this node never saw because it lagged more than the ring (every
     #: lapped frame, its own included)
     frames_lost_overrun: int = 0
+    #: lock-free ring only: frames claimed by a writer that died (or stalled longer than
+    #: ``stall_timeout_s``) before publishing them; skipped so the bus goes on
+    frames_lost_stalled: int = 0
 
 
 class ShmBus(can.BusABC):
@@ -127,6 +141,11 @@ class ShmBus(can.BusABC):
     :param tx_queue_s: bit-rate model: :meth:`send` waits (up to its ``timeout``, None = forever)
         while the frames already queued need more than this to drain, then raises
         :exc:`can.CanOperationError`.
+    :param stall_timeout_s: lock-free ring: how long a reader holds back the frames after one
+        whose writer claimed it but has not published it yet (preempted) before it skips it
+        (counted in ``stats.frames_lost_stalled``); one whose writer died is skipped as soon as
+        that is seen. A sender whose slot is still held by a live writer one ring lap older waits
+        this long too. Default 0.5 s.
     :param can_filters: python-can filters, applied in software.
     :raises can.CanInitializationError: see :class:`hil.can.shm_segment.Segment`.
     :raises ValueError: bad channel name or sizes.
@@ -147,6 +166,7 @@ class ShmBus(can.BusABC):
         data_bitrate: int | None = None,
         tx_queue_s: float = 0.1,
         wait: str = "auto",
+        stall_timeout_s: float = 0.5,
         **kwargs: Any,
     ) -> None:
         name = str(channel if channel is not None else DEFAULT_CHANNEL)
@@ -161,7 +181,8 @@ class ShmBus(can.BusABC):
         _OPEN_BUSES.add(self)
         self.channel = name
         self.channel_info = (f"hil_shm channel {name} ({self._seg.path}, {self._seg.n_slots} slots, "
-                             f"node {self._seg.node_id})")
+                             f"node {self._seg.node_id}, "
+                             f"{'lock-free' if self._seg.ring is not None else 'flock'} writers)")
         self.receive_own_messages = bool(receive_own_messages)
         self._can_protocol = CanProtocol.CAN_FD if fd else CanProtocol.CAN_20
         self._fd = bool(fd)
@@ -178,6 +199,12 @@ class ShmBus(can.BusABC):
         self._flags_off = self._seg.flags_off
         self._futex_wake = None if self._seg.futex is None else self._seg.futex.wake
         self._node_id = self._seg.node_id
+        self._ring = self._seg.ring  # the compiled lock-free ring, None with flock writers
+        self._ring_send = None if self._ring is None else self._ring.send
+        self._ring_poll = None if self._ring is None else self._ring.poll
+        self._stall_ns = int(stall_timeout_s * 1e9)
+        self._pending_k = 0
+        self._pending_since_ns = 0
         self._lock_fd = self._seg.fd
         self._bitrate = self._seg.bitrate
         self._data_bitrate = self._seg.data_bitrate or self._bitrate
@@ -215,14 +242,21 @@ class ShmBus(can.BusABC):
         flags = ((F_EXT if ext else 0) | (F_RTR if msg.is_remote_frame else 0)
                  | (F_ERR if msg.is_error_frame else 0) | (F_FD if fd_frame else 0)
                  | (F_BRS if msg.bitrate_switch else 0) | (F_ESI if msg.error_state_indicator else 0))
-        u64 = self._u64
-        fd = self._lock_fd
         wire_ns = 0
         if self._bitrate:
             wire_ns = 0 if msg.is_error_frame else wire_time_ns(
                 length, ext, fd_frame, msg.bitrate_switch, msg.is_remote_frame, self._bitrate,
                 self._data_bitrate)
             self._wait_for_tx_queue(timeout)
+        ring_send = self._ring_send
+        if ring_send is not None:  # lock-free: claim, stamp, write, publish, wake in one C call
+            k = ring_send(msg.arbitration_id, flags, msg.dlc & 0xFF, data, wire_ns)
+            if k.__class__ is not int or k < 0:  # a full lap behind an older writer (rare)
+                self._send_held(k, msg.arbitration_id, flags, msg.dlc & 0xFF, data)
+            self.stats.frames_sent += 1
+            return
+        u64 = self._u64
+        fd = self._lock_fd
         with self._send_lock:
             _flock(fd, _LOCK_EX)  # the writers' lock: see hil.can.shm_segment
             try:
@@ -238,6 +272,7 @@ class ShmBus(can.BusABC):
                            msg.dlc & 0xFF, length, data)
                 u64[off >> 3] = k
                 u64[W_WRITE_SEQ] = k
+                u64[W_PUBLISHED] = k  # the futex word readers sleep on
             finally:
                 _flock(fd, _LOCK_UN)
         # after the unlock: its locked instructions make our write_seq store visible before we
@@ -246,6 +281,31 @@ class ShmBus(can.BusABC):
         if self._futex_wake is not None and self._mm.find(b"\x01", self._flags_off, self._slots_off) >= 0:
             self._futex_wake()
         self.stats.frames_sent += 1
+
+    def _send_held(self, claim: int | tuple[int, int, int], arb: int, flags: int, dlc: int,
+                   data: bytes | bytearray) -> None:
+        """Lock-free ring, the rare case: our frame's slot is still held by a writer a full ring
+        lap older (preempted mid-write, or killed). Wait while that writer lives; take the slot
+        over once it is dead. A negative ``claim`` means a newer writer has the slot already:
+        our frame was lapped before we could write it (counted like any overrun)."""
+        ring = self._ring
+        deadline = _now_ns() + self._stall_ns
+        while True:
+            if claim.__class__ is int:
+                if claim < 0:  # type: ignore[operator]
+                    self._lost(1)
+                return
+            k, stamp, held = claim  # type: ignore[misc]
+            holder = (held >> 48) & 0xFFF
+            steal = 0 if self._seg.node_alive(holder) else held
+            if not steal:
+                if _now_ns() > deadline:
+                    raise can.CanOperationError(
+                        f"hil_shm channel {self.channel}: frame {k} not sent: its slot is still held "
+                        f"by node index {holder}, a writer one ring lap ({self._n} frames) older, "
+                        f"after stall_timeout_s={self._stall_ns / 1e9:g} s")
+                time.sleep(20e-6)
+            claim = ring.send_claimed(k, stamp, steal, arb, flags, dlc, data)
 
     def _wait_for_tx_queue(self, timeout: float | None) -> None:
         """Bit-rate model: wait while the frames already queued occupy the wire > tx_queue_s."""
@@ -282,6 +342,73 @@ class ShmBus(can.BusABC):
 
     def _poll(self) -> Message | None:
         """The next frame for this node, or None when it has seen everything published."""
+        poll = self._ring_poll
+        if poll is None:
+            return self._poll_flock()
+        while True:
+            got = poll(self._next_seq)
+            if got is None:
+                return None
+            if len(got) == 3:  # not a frame: a status of frame k (see _shm_ring.c)
+                if self._frame_missing(got):
+                    continue
+                return None
+            k, ts, sender, arb, flags, dlc, data = got
+            if self._bitrate and ts > _now_ns():
+                return None  # still on the wire (bit-rate model): deliver when it ends
+            self._next_seq = k + 1
+            own = sender == self._node_id
+            if own and not self.receive_own_messages:
+                continue
+            self.stats.frames_received += 1
+            return self._message(ts, arb, flags, dlc, data, own)
+
+    def _message(self, ts: int, arb: int, flags: int, dlc: int, data: bytearray,
+                 own: bool) -> Message:
+        """A :class:`can.Message` without its ``__init__`` (keyword parsing cost 2 µs a frame):
+        every slot set here, as ``Message(..., check=False)`` would."""
+        m = _new_message(Message)
+        (m.is_extended_id, m.is_remote_frame, m.is_error_frame, m.is_fd, m.bitrate_switch,
+         m.error_state_indicator) = _FLAG_BITS[flags & 63]
+        m.timestamp = ts / 1e9
+        m.arbitration_id = arb
+        m.channel = self.channel
+        m.dlc = dlc
+        m.data = data
+        m.is_rx = not own
+        return m
+
+    def _frame_missing(self, status: tuple[int, int, int]) -> bool:
+        """Handle a status of :meth:`Ring.poll`: True when the reader moved on (poll again),
+        False while frame k is claimed but not yet published (wait)."""
+        code, k, busy = status
+        if code == -1:  # lapped: k is the oldest frame still in the ring
+            self._lost(k - self._next_seq)
+            self._next_seq = k
+            return True
+        if code == -3:  # overwritten before or while we copied it
+            self._lost(1)
+            self._next_seq = k
+            return True
+        now = _now_ns()
+        if self._pending_k != k:
+            self._pending_k, self._pending_since_ns = k, now
+            return False
+        waited = now - self._pending_since_ns
+        if waited < _STALL_CHECK_NS:
+            return False
+        writer_dead = busy != 0 and not self._seg.node_alive((busy >> 48) & 0xFFF)
+        if not writer_dead and waited < self._stall_ns:
+            return False
+        self.stats.frames_lost_stalled += 1
+        LOG.warning("hil_shm channel %s: frame %d skipped: its writer %s", self.channel, k,
+                    "died before publishing it" if writer_dead else
+                    f"has not published it for {waited / 1e9:.3f} s (stall_timeout_s)")
+        self._next_seq = k + 1
+        return True
+
+    def _poll_flock(self) -> Message | None:
+        """:meth:`_poll` on a segment with flock writers (``write_seq`` published after the slot)."""
         u64 = self._u64
         n = self._n
         while True:
@@ -310,12 +437,7 @@ class ShmBus(can.BusABC):
             if own and not self.receive_own_messages:
                 continue
             self.stats.frames_received += 1
-            return Message(
-                timestamp=ts / 1e9, arbitration_id=arb, is_extended_id=bool(flags & F_EXT),
-                is_remote_frame=bool(flags & F_RTR), is_error_frame=bool(flags & F_ERR),
-                channel=self.channel, dlc=dlc, data=data[:length], is_fd=bool(flags & F_FD),
-                is_rx=not own, bitrate_switch=bool(flags & F_BRS),
-                error_state_indicator=bool(flags & F_ESI), check=False)
+            return self._message(ts, arb, flags, dlc, bytearray(data[:length]), own)
 
     def _lost(self, n_frames: int) -> None:
         self.stats.frames_lost_overrun += n_frames
@@ -348,7 +470,7 @@ class ShmBus(can.BusABC):
             raise
 
     def _expected_word(self) -> int:
-        return self._u64[W_WRITE_SEQ] & 0xFFFFFFFF  # the futex is write_seq's low 32 bits
+        return self._u64[W_PUBLISHED] & 0xFFFFFFFF  # the futex is published's low 32 bits
 
     def _nap_s(self, now_s: float) -> float:
         idle = now_s - self._last_frame_s > self._idle_after_s

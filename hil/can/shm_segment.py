@@ -12,20 +12,31 @@ Layout (native byte order and alignment; the segment never leaves the host)::
                  40  u64 created_ns                  max_nodes, node_bytes, bitrate, data_bitrate
                  48  u64 generation (+1 on every (re)initialisation)
                  56  u64 next_node_id
-                 64  u64 write_seq   (sequence number of the last published frame; 0 = none)
-                 72  u64 bus_free_ns (bit-rate model: when the wire becomes idle)
+                 64  u64 write_seq   (last claimed frame; 0 = none)      } one 16-byte pair, changed
+                 72  u64 bus_free_ns (stamp of the last claimed frame)   } together (lock-free)
                  80  u64 bus_busy_ns (bit-rate model: total wire time of all frames)
+                 88  u64 published   (+1 per published frame; readers sleep on its low 32 bits)
+                 96  u64 writers     (WRITERS_LOCK_FREE or WRITERS_FLOCK: how writers exclude)
     offset 128  node table, max_nodes × NODE_BYTES = 32
                   u64 node_id (0 = free) | u32 pid | u32 reserved | u64 start_ticks | u64 attach_ns
     then        wait flags, max_nodes bytes (padded to 8): 1 while node i sleeps in FUTEX_WAIT
     then        ring, n_slots × SLOT_BYTES = 96
-                  u64 seq (frame k lives in slot (k-1) % n_slots; 0 while being written)
+                  u64 seq (frame k lives in slot (k-1) % n_slots; see below while being written)
                   u64 timestamp_ns (CLOCK_MONOTONIC) | u64 sender node_id | u32 arbitration_id
                   u16 flags | u8 dlc | u8 length | 64 bytes data
 
-Writers (and attach/detach) serialise with :func:`fcntl.flock` on the segment's file: about a
-microsecond, and the kernel releases it when its holder dies, so a killed node never wedges the
-bus. Readers take no lock: a slot's ``seq`` is written last and re-read after the copy (seqlock).
+Two ways for writers to share the ring, fixed when the segment is created (``writers``):
+
+- **lock-free** (:data:`WRITERS_LOCK_FREE`, with the compiled helper :mod:`hil.can._shm_ring` on
+  x86-64 Linux): a writer claims ``(write_seq, bus_free_ns)`` with one 16-byte compare-and-swap,
+  marks its slot ``BUSY | node_index << 48 | k`` with a CAS, writes it and stores ``seq = k``.
+  Readers take no lock (seqlock). See ``_shm_ring.c`` and docs/hil_shm.md.
+- **flock** (:data:`WRITERS_FLOCK`, the pure-Python fallback): writers serialise with
+  :func:`fcntl.flock` on the segment's file (the kernel releases it when its holder dies) and
+  publish ``write_seq`` after the slot; slot ``seq`` is 0 while being written.
+
+Attach and detach serialise with ``flock`` in both (rare; writers of the lock-free kind never
+take it).
 """
 
 from __future__ import annotations
@@ -39,17 +50,26 @@ import re
 import struct
 import time
 from pathlib import Path
+from typing import Any
 
 import can
 
 from hil.can.shm_wait import futex_for
+
+try:  # the compiled lock-free ring (pyproject.toml ext-modules; optional)
+    from hil.can import _shm_ring
+except ImportError as _err:  # no compiler at install time: the flock writers
+    _shm_ring = None  # type: ignore[assignment]
+    _HELPER_MISSING = f"hil.can._shm_ring is not built ({_err})"
+else:
+    _HELPER_MISSING = "" if _shm_ring.LOCK_FREE else "hil.can._shm_ring has no lock-free ring on this machine"
 
 #: where Linux keeps POSIX shared memory (tmpfs); segments are plain files in it
 SHM_DIR = Path("/dev/shm")
 #: file-name prefix of every hil_shm segment
 PREFIX = "hil_shm."
 MAGIC = b"HILSHM\x00\x01"
-VERSION = 1
+VERSION = 2
 HEADER_BYTES = 128
 NODE_BYTES = 32
 SLOT_BYTES = 96
@@ -64,10 +84,38 @@ W_NEXT_NODE_ID = 7
 W_WRITE_SEQ = 8
 W_BUS_FREE_NS = 9
 W_BUS_BUSY_NS = 10
+W_PUBLISHED = 11
+W_WRITERS = 12
+#: ``writers`` of a segment whose writers use the compiled lock-free ring
+WRITERS_LOCK_FREE = 2
+#: ``writers`` of a segment whose writers take ``flock`` (the pure-Python fallback)
+WRITERS_FLOCK = 1
+#: the environment variable that turns the lock-free ring off (``0``) for segments this process creates
+HELPER_ENV = "HIL_SHM_LOCK_FREE"
+#: bit 63 of a slot's seq word: a lock-free writer is writing it (bits 48-59: its node index)
+SLOT_BUSY = 1 << 63
 NODE = struct.Struct("@QIIQQ")
 #: the slot after its leading seq word: timestamp_ns, sender, arbitration_id, flags, dlc, length, data
 SLOT_BODY = struct.Struct("@QQIHBB64s")
 assert HDR_GEOMETRY.size == 40 and NODE.size == NODE_BYTES and SLOT_BODY.size + 8 == SLOT_BYTES
+
+
+
+def lock_free_helper() -> object | None:
+    """The compiled ring module when this process may use it, else None (see :func:`helper_status`)."""
+    if _HELPER_MISSING or os.environ.get(HELPER_ENV, "1") == "0":
+        return None
+    return _shm_ring
+
+
+def helper_status() -> str:
+    """One line on which writers this process uses for the segments it creates, and why."""
+    if _HELPER_MISSING:
+        return f"flock writers: {_HELPER_MISSING}"
+    if os.environ.get(HELPER_ENV, "1") == "0":
+        return f"flock writers: {HELPER_ENV}=0"
+    return "lock-free writers (hil.can._shm_ring)"
+
 
 _CHANNEL_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
@@ -233,7 +281,21 @@ class Segment:
         if not valid:
             self._initialise(n_slots or self.DEFAULT_SLOTS, max_nodes, bitrate or 0,
                              data_bitrate or bitrate or 0)
+        self.writers = self.u64[W_WRITERS]
+        helper = lock_free_helper()
+        if self.writers == WRITERS_LOCK_FREE and helper is None:
+            self._unmap()
+            raise can.CanInitializationError(
+                f"hil_shm channel {self.channel}: the live segment has lock-free writers, but this "
+                f"process cannot write that way ({helper_status()}); reinstall hil where a C compiler "
+                f"is present (pip install -e .), or set {HELPER_ENV}=0 for every node of the channel")
         self.node_id = self._register()
+        self.ring: Any = None
+        if self.writers == WRITERS_LOCK_FREE:
+            assert helper is not None
+            self.ring = helper.Ring(self.mm, self.n_slots, self.slots_off,  # type: ignore[attr-defined]
+                                    self.flags_off, _flags_bytes(self.max_nodes), self.node_index,
+                                    self.node_id)
 
     def _initialise(self, n_slots: int, max_nodes: int, bitrate: int, data_bitrate: int) -> None:
         size = segment_bytes(n_slots, max_nodes)
@@ -247,6 +309,7 @@ class Segment:
         self.u64[W_CREATED_NS] = time.monotonic_ns()
         self.u64[W_GENERATION] = generation + 1
         self.u64[W_NEXT_NODE_ID] = 1
+        self.u64[W_WRITERS] = WRITERS_LOCK_FREE if lock_free_helper() is not None else WRITERS_FLOCK
 
     def _map(self, n_slots: int, max_nodes: int) -> None:
         self.n_slots = n_slots
@@ -259,10 +322,12 @@ class Segment:
         # aligned 8-byte loads and stores (memcpy of a native 'Q'): the seq words never tear on
         # x86-64 or aarch64, which struct's '<Q' (byte by byte) would not promise
         self.u64 = memoryview(self.mm).cast("Q")
-        self.futex = futex_for(self.mm, W_WRITE_SEQ * 8)
+        self.futex = futex_for(self.mm, W_PUBLISHED * 8)
         self.bitrate, self.data_bitrate = HDR_GEOMETRY.unpack_from(self.mm, 0)[7:9]
 
     def _unmap(self) -> None:
+        if getattr(self, "ring", None) is not None:
+            self.ring.release()
         if self.futex is not None:
             self.futex.release()
         self.u64.release()
@@ -321,6 +386,13 @@ class Segment:
     def unlock(self) -> None:
         """Release the writers' lock."""
         fcntl.flock(self.fd, fcntl.LOCK_UN)
+
+    def node_alive(self, index: int) -> bool:
+        """True when node-table entry ``index`` holds a live process (a free entry is dead)."""
+        if not 0 <= index < self.max_nodes:
+            return False
+        node_id, pid, _r, start, _a = NODE.unpack_from(self.mm, self.nodes_off + index * NODE_BYTES)
+        return bool(node_id) and pid > 0 and process_alive(pid, start)
 
     def live_nodes(self) -> int:
         """How many registered nodes are alive now (reads the table without the lock)."""

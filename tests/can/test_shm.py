@@ -180,7 +180,7 @@ def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.C
 
 def test_joining_a_live_segment_with_another_ring_size_is_refused(channel: str) -> None:
     with ShmBus(channel, ring_size=16), ShmBus(channel) as joined:
-        assert joined.channel_info.endswith("16 slots, node 2)")
+        assert "16 slots, node 2, " in joined.channel_info
         with pytest.raises(can.CanInitializationError) as err:
             ShmBus(channel, ring_size=32)
     assert str(err.value) == (f"hil_shm channel {channel}: ring_size 32 asked for, but the live "

@@ -1,0 +1,418 @@
+/* hil.can._shm_ring: the lock-free writer and reader of a hil_shm ring (docs/hil_shm.md).
+ *
+ * Python has no atomic instructions, so the two operations that need them live here:
+ *
+ *   claim   one 16-byte compare-and-swap (x86-64 cmpxchg16b) on the header pair
+ *           (claim_seq, last_stamp_ns): the frame gets the next sequence number k and the stamp
+ *           max(now, last_stamp) + wire_ns together, so stamps never decrease along the sequence
+ *           and the bit-rate model's "bus free at" time is the same word;
+ *   publish take the slot (k - 1) % n_slots with a CAS of its seq word to BUSY|node|k, write the
+ *           body with plain stores, store seq = k with release order, then an atomic add on the
+ *           header's `published` word (a full barrier, and the futex word readers sleep on) and a
+ *           FUTEX_WAKE when a reader's wait flag is up.
+ *
+ * Readers are a seqlock: load seq (acquire) == k, copy the body, acquire fence, load seq again.
+ * Writers never wait for each other. The one exception is a writer whose slot is still held by a
+ * writer one full ring lap older (preempted or killed mid-write): send() hands that case back to
+ * Python, which waits while the holder lives and takes the slot over (`steal`) when it is dead.
+ *
+ * Only x86-64 with GCC/clang on Linux gets LOCK_FREE = 1 (the only target this was tested on);
+ * elsewhere the module still imports, with LOCK_FREE = 0, and hil_shm uses its flock writers.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <stdint.h>
+#include <string.h>
+#include <time.h>
+
+#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__)
+#define HIL_LOCK_FREE 1
+#include <limits.h>
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#else
+#define HIL_LOCK_FREE 0
+#endif
+
+/* u64 word indices of the header (hil/can/shm_segment.py) */
+#define W_CLAIM_SEQ 8
+#define W_LAST_STAMP 9
+#define W_BUS_BUSY 10
+#define W_PUBLISHED 11
+#define SLOT_BYTES 96
+#define DATA_BYTES 64
+#define BUSY (1ULL << 63)
+#define LOW48 ((1ULL << 48) - 1)
+
+typedef struct {
+    PyObject_HEAD
+    Py_buffer view;
+    int has_view;
+    uint64_t *words;       /* the segment, as u64 words */
+    unsigned char *slots;  /* first slot */
+    const uint64_t *wait_flags;
+    Py_ssize_t n_wait_words;
+    uint64_t n_slots;
+    uint64_t node_id;
+    uint64_t busy_tag;     /* BUSY | node_index << 48 */
+} Ring;
+
+#if HIL_LOCK_FREE
+static inline int cas128(uint64_t *p, uint64_t *lo, uint64_t *hi, uint64_t new_lo, uint64_t new_hi) {
+    unsigned char ok;
+    __asm__ __volatile__("lock cmpxchg16b %1\n\tsetz %0"
+                         : "=q"(ok), "+m"(*(volatile unsigned __int128 *)p), "+a"(*lo), "+d"(*hi)
+                         : "b"(new_lo), "c"(new_hi)
+                         : "memory", "cc");
+    return ok;
+}
+#endif
+
+static inline uint64_t mono_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000000ULL + (uint64_t)ts.tv_nsec;
+}
+
+/* the full sequence number of a busy word, the one nearest k with the same low 48 bits */
+static inline uint64_t busy_seq(uint64_t word, uint64_t k) {
+    int64_t d = (int64_t)(((word & LOW48) - (k & LOW48)) << 16) >> 16;
+    return k + (uint64_t)d;
+}
+
+static inline unsigned char *slot_of(Ring *r, uint64_t k) {
+    return r->slots + ((k - 1) % r->n_slots) * SLOT_BYTES;
+}
+
+static int ring_check(Ring *r) {
+    if (!r->has_view) {
+        PyErr_SetString(PyExc_ValueError, "hil_shm ring released (bus shut down)");
+        return -1;
+    }
+    return 0;
+}
+
+static void ring_dealloc(Ring *r) {
+    if (r->has_view) {
+        PyBuffer_Release(&r->view);
+        r->has_view = 0;
+    }
+    Py_TYPE(r)->tp_free((PyObject *)r);
+}
+
+/* Ring(mm, n_slots, slots_off, flags_off, flags_bytes, node_index, node_id) */
+static int ring_init(Ring *r, PyObject *args, PyObject *Py_UNUSED(kwds)) {
+    PyObject *mm;
+    unsigned long long n_slots, slots_off, flags_off, flags_bytes, node_index, node_id;
+    if (!PyArg_ParseTuple(args, "OKKKKKK", &mm, &n_slots, &slots_off, &flags_off, &flags_bytes,
+                          &node_index, &node_id))
+        return -1;
+    if (r->has_view) {
+        PyBuffer_Release(&r->view);
+        r->has_view = 0;
+    }
+    if (PyObject_GetBuffer(mm, &r->view, PyBUF_WRITABLE) < 0)
+        return -1;
+    r->has_view = 1;
+    if (n_slots < 2 || node_index >= 4096 || flags_bytes % 8 || flags_off % 8 || slots_off % 8
+        || (uintptr_t)r->view.buf % 16
+        || (unsigned long long)r->view.len < slots_off + n_slots * SLOT_BYTES
+        || flags_off + flags_bytes > slots_off || slots_off < 128) {
+        PyBuffer_Release(&r->view);
+        r->has_view = 0;
+        PyErr_SetString(PyExc_ValueError, "hil_shm ring: geometry does not fit the mapping");
+        return -1;
+    }
+    r->words = (uint64_t *)r->view.buf;
+    r->slots = (unsigned char *)r->view.buf + slots_off;
+    r->wait_flags = (const uint64_t *)((unsigned char *)r->view.buf + flags_off);
+    r->n_wait_words = (Py_ssize_t)(flags_bytes / 8);
+    r->n_slots = n_slots;
+    r->node_id = node_id;
+    r->busy_tag = BUSY | (node_index << 48);
+    return 0;
+}
+
+static PyObject *ring_release(Ring *r, PyObject *Py_UNUSED(ignored)) {
+    if (r->has_view) {
+        PyBuffer_Release(&r->view);
+        r->has_view = 0;
+    }
+    Py_RETURN_NONE;
+}
+
+#if HIL_LOCK_FREE
+/* Take slot k (0), or: 1 = a newer writer has it (our frame was lapped), 2 = held by an older
+ * writer still writing (its busy word in *held). `steal` is a busy word we may replace. */
+static int take_slot(Ring *r, uint64_t k, uint64_t steal, uint64_t *held) {
+    uint64_t *seqp = (uint64_t *)slot_of(r, k);
+    uint64_t s = __atomic_load_n(seqp, __ATOMIC_ACQUIRE);
+    uint64_t mine = r->busy_tag | (k & LOW48);
+    for (;;) {
+        if (s & BUSY) {
+            if (busy_seq(s, k) >= k)
+                return 1;
+            if (s != steal) {
+                *held = s;
+                return 2;
+            }
+        } else if (s >= k) {
+            return 1;
+        }
+        /* acquire: the body stores below cannot move before the busy mark */
+        if (__atomic_compare_exchange_n(seqp, &s, mine, 0, __ATOMIC_ACQ_REL, __ATOMIC_ACQUIRE))
+            return 0;
+    }
+}
+
+static void fill_and_publish(Ring *r, uint64_t k, uint64_t stamp, uint32_t arb, uint16_t flags,
+                             uint8_t dlc, const char *data, Py_ssize_t len) {
+    unsigned char *slot = slot_of(r, k);
+    uint8_t length = (uint8_t)len;
+    memcpy(slot + 8, &stamp, 8);
+    memcpy(slot + 16, &r->node_id, 8);
+    memcpy(slot + 24, &arb, 4);
+    memcpy(slot + 28, &flags, 2);
+    slot[30] = dlc;
+    slot[31] = length;
+    memcpy(slot + 32, data, (size_t)len);
+    __atomic_store_n((uint64_t *)slot, k, __ATOMIC_RELEASE);
+    /* a full barrier (lock xadd) between the publish and the wait-flag loads: a reader whose
+     * flag we miss finds `published` changed in FUTEX_WAIT's compare (shm_wait) */
+    __atomic_fetch_add(&r->words[W_PUBLISHED], 1, __ATOMIC_SEQ_CST);
+    for (Py_ssize_t i = 0; i < r->n_wait_words; i++) {
+        if (__atomic_load_n(&r->wait_flags[i], __ATOMIC_RELAXED)) {
+            syscall(SYS_futex, (uint32_t *)&r->words[W_PUBLISHED], FUTEX_WAKE, INT_MAX, NULL, NULL, 0);
+            break;
+        }
+    }
+}
+
+static int get_data(PyObject *obj, const char **data, Py_ssize_t *len, Py_buffer *tmp, int *has_tmp) {
+    *has_tmp = 0;
+    if (PyByteArray_Check(obj)) {
+        *data = PyByteArray_AS_STRING(obj);
+        *len = PyByteArray_GET_SIZE(obj);
+    } else if (PyBytes_Check(obj)) {
+        *data = PyBytes_AS_STRING(obj);
+        *len = PyBytes_GET_SIZE(obj);
+    } else {
+        if (PyObject_GetBuffer(obj, tmp, PyBUF_SIMPLE) < 0)
+            return -1;
+        *has_tmp = 1;
+        *data = tmp->buf;
+        *len = tmp->len;
+    }
+    if (*len > DATA_BYTES) {
+        if (*has_tmp)
+            PyBuffer_Release(tmp);
+        *has_tmp = 0;
+        PyErr_Format(PyExc_ValueError, "hil_shm: %zd data bytes, at most %d", *len, DATA_BYTES);
+        return -1;
+    }
+    return 0;
+}
+
+/* result of a send: k on success, -k when a newer writer had lapped the slot (frame lost),
+ * (k, stamp, held_word) when an older writer still holds it (call send_claimed later) */
+static PyObject *send_result(int rc, uint64_t k, uint64_t stamp, uint64_t held) {
+    if (rc == 0)
+        return PyLong_FromUnsignedLongLong(k);
+    if (rc == 1)
+        return PyLong_FromLongLong(-(long long)k);
+    return Py_BuildValue("(KKK)", (unsigned long long)k, (unsigned long long)stamp,
+                         (unsigned long long)held);
+}
+#endif
+
+/* send(arbitration_id, flags, dlc, data, wire_ns) */
+static PyObject *ring_send(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
+#if HIL_LOCK_FREE
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "send(arbitration_id, flags, dlc, data, wire_ns)");
+        return NULL;
+    }
+    if (ring_check(r) < 0)
+        return NULL;
+    unsigned long arb = PyLong_AsUnsignedLong(args[0]);
+    unsigned long flags = PyLong_AsUnsignedLong(args[1]);
+    unsigned long dlc = PyLong_AsUnsignedLong(args[2]);
+    unsigned long long wire = PyLong_AsUnsignedLongLong(args[4]);
+    if (PyErr_Occurred())
+        return NULL;
+    const char *data;
+    Py_ssize_t len;
+    Py_buffer tmp;
+    int has_tmp;
+    if (get_data(args[3], &data, &len, &tmp, &has_tmp) < 0)
+        return NULL;
+    uint64_t *pair = &r->words[W_CLAIM_SEQ];
+    uint64_t lo = __atomic_load_n(&pair[0], __ATOMIC_ACQUIRE);
+    uint64_t hi = __atomic_load_n(&pair[1], __ATOMIC_ACQUIRE);
+    uint64_t stamp;
+    for (;;) {  /* lock-free: a failed CAS means another writer claimed; lo/hi now hold its values */
+        uint64_t now = mono_ns();
+        stamp = (now > hi ? now : hi) + wire;
+        if (cas128(pair, &lo, &hi, lo + 1, stamp))
+            break;
+    }
+    uint64_t k = lo + 1;
+    if (wire)
+        __atomic_fetch_add(&r->words[W_BUS_BUSY], wire, __ATOMIC_RELAXED);
+    uint64_t held = 0;
+    int rc = take_slot(r, k, 0, &held);
+    if (rc == 0)
+        fill_and_publish(r, k, stamp, (uint32_t)arb, (uint16_t)flags, (uint8_t)dlc, data, len);
+    if (has_tmp)
+        PyBuffer_Release(&tmp);
+    return send_result(rc, k, stamp, held);
+#else
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
+/* send_claimed(k, stamp, steal_word, arbitration_id, flags, dlc, data): finish a claimed frame */
+static PyObject *ring_send_claimed(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
+#if HIL_LOCK_FREE
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "send_claimed(k, stamp, steal, arbitration_id, flags, dlc, data)");
+        return NULL;
+    }
+    if (ring_check(r) < 0)
+        return NULL;
+    unsigned long long k = PyLong_AsUnsignedLongLong(args[0]);
+    unsigned long long stamp = PyLong_AsUnsignedLongLong(args[1]);
+    unsigned long long steal = PyLong_AsUnsignedLongLong(args[2]);
+    unsigned long arb = PyLong_AsUnsignedLong(args[3]);
+    unsigned long flags = PyLong_AsUnsignedLong(args[4]);
+    unsigned long dlc = PyLong_AsUnsignedLong(args[5]);
+    if (PyErr_Occurred())
+        return NULL;
+    const char *data;
+    Py_ssize_t len;
+    Py_buffer tmp;
+    int has_tmp;
+    if (get_data(args[6], &data, &len, &tmp, &has_tmp) < 0)
+        return NULL;
+    uint64_t held = 0;
+    int rc = take_slot(r, k, steal, &held);
+    if (rc == 0)
+        fill_and_publish(r, k, stamp, (uint32_t)arb, (uint16_t)flags, (uint8_t)dlc, data, len);
+    if (has_tmp)
+        PyBuffer_Release(&tmp);
+    return send_result(rc, k, stamp, held);
+#else
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
+/* poll(k): frame k as (k, stamp_ns, sender, arbitration_id, flags, dlc, data: bytearray), None
+ * when k has not been claimed yet, or a status (code, next_k, word):
+ *   (-1, first_k_still_in_ring, 0)  lapped: frames k .. first-1 are gone
+ *   (-2, k, busy_word_or_0)         claimed, not yet published (busy_word: its writer is at work)
+ *   (-3, k + 1, 0)                  overwritten before or while we copied it: lost */
+static PyObject *ring_poll(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
+#if HIL_LOCK_FREE
+    if (nargs != 1) {
+        PyErr_SetString(PyExc_TypeError, "poll(k)");
+        return NULL;
+    }
+    if (ring_check(r) < 0)
+        return NULL;
+    unsigned long long k = PyLong_AsUnsignedLongLong(args[0]);
+    if (PyErr_Occurred())
+        return NULL;
+    uint64_t ws = __atomic_load_n(&r->words[W_CLAIM_SEQ], __ATOMIC_ACQUIRE);
+    if (k > ws)
+        Py_RETURN_NONE;
+    if (ws - k >= r->n_slots)
+        return Py_BuildValue("(iKi)", -1, (unsigned long long)(ws - r->n_slots + 1), 0);
+    unsigned char *slot = slot_of(r, k);
+    uint64_t *seqp = (uint64_t *)slot;
+    uint64_t s = __atomic_load_n(seqp, __ATOMIC_ACQUIRE);
+    if (s == k) {
+        unsigned char body[SLOT_BYTES - 8];
+        memcpy(body, slot + 8, 24);  /* header part: stamp, sender, arb, flags, dlc, len */
+        uint8_t length = body[23];
+        if (length > DATA_BYTES)
+            length = DATA_BYTES;  /* torn: the re-check below rejects it */
+        memcpy(body + 24, slot + 32, length);
+        __atomic_thread_fence(__ATOMIC_ACQUIRE);
+        if (__atomic_load_n(seqp, __ATOMIC_RELAXED) != k)
+            return Py_BuildValue("(iKi)", -3, k + 1, 0);
+        uint64_t stamp, sender;
+        uint32_t arb;
+        uint16_t flags;
+        memcpy(&stamp, body, 8);
+        memcpy(&sender, body + 8, 8);
+        memcpy(&arb, body + 16, 4);
+        memcpy(&flags, body + 20, 2);
+        PyObject *data = PyByteArray_FromStringAndSize((const char *)body + 24, length);
+        if (data == NULL)
+            return NULL;
+        return Py_BuildValue("(KKKkHBN)", k, (unsigned long long)stamp, (unsigned long long)sender,
+                             (unsigned long)arb, flags, body[22], data);
+    }
+    if (s & BUSY) {
+        uint64_t bk = busy_seq(s, k);
+        if (bk > k)
+            return Py_BuildValue("(iKi)", -3, k + 1, 0);
+        return Py_BuildValue("(iKK)", -2, k, (unsigned long long)(bk == k ? s : 0));
+    }
+    if (s > k)
+        return Py_BuildValue("(iKi)", -3, k + 1, 0);
+    return Py_BuildValue("(iKi)", -2, k, 0);
+#else
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
+static PyMethodDef ring_methods[] = {
+    {"send", (PyCFunction)(void (*)(void))ring_send, METH_FASTCALL,
+     "send(arbitration_id, flags, dlc, data, wire_ns): claim, stamp, publish; see the module source"},
+    {"send_claimed", (PyCFunction)(void (*)(void))ring_send_claimed, METH_FASTCALL,
+     "send_claimed(k, stamp, steal_word, arbitration_id, flags, dlc, data): finish a held claim"},
+    {"poll", (PyCFunction)(void (*)(void))ring_poll, METH_FASTCALL,
+     "poll(k): frame k, None, or a status tuple; see the module source"},
+    {"release", (PyCFunction)ring_release, METH_NOARGS, "drop the buffer on the mapping"},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject RingType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "hil.can._shm_ring.Ring",
+    .tp_basicsize = sizeof(Ring),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "Ring(mm, n_slots, slots_off, flags_off, flags_bytes, node_index, node_id): one node's "
+              "lock-free access to a hil_shm segment",
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)ring_init,
+    .tp_dealloc = (destructor)ring_dealloc,
+    .tp_methods = ring_methods,
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "hil.can._shm_ring",
+    "Lock-free writer and seqlock reader of hil_shm segments (see _shm_ring.c).", -1, NULL,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__shm_ring(void) {
+    if (PyType_Ready(&RingType) < 0)
+        return NULL;
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL)
+        return NULL;
+    Py_INCREF(&RingType);
+    if (PyModule_AddObject(m, "Ring", (PyObject *)&RingType) < 0
+        || PyModule_AddIntConstant(m, "LOCK_FREE", HIL_LOCK_FREE) < 0) {
+        Py_DECREF(&RingType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}
