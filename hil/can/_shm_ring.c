@@ -21,6 +21,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <structmember.h>
 #include <stdint.h>
 #include <string.h>
 #include <time.h>
@@ -45,6 +46,13 @@
 #define BUSY (1ULL << 63)
 #define LOW48 ((1ULL << 48) - 1)
 
+/* can.Message's slots, in this order */
+enum { F_TIMESTAMP, F_ARB, F_EXT_, F_RTR_, F_ERR_, F_FD_, F_BRS_, F_ESI_, F_CHANNEL, F_DLC, F_DATA, F_IS_RX,
+       N_FIELDS };
+static const char *FIELD_NAMES[N_FIELDS] = {
+    "timestamp", "arbitration_id", "is_extended_id", "is_remote_frame", "is_error_frame", "is_fd",
+    "bitrate_switch", "error_state_indicator", "channel", "dlc", "data", "is_rx"};
+
 typedef struct {
     PyObject_HEAD
     Py_buffer view;
@@ -56,6 +64,12 @@ typedef struct {
     uint64_t n_slots;
     uint64_t node_id;
     uint64_t busy_tag;     /* BUSY | node_index << 48 */
+    unsigned long long next_seq;  /* the next frame recv() looks at */
+    int receive_own;
+    int deliver_at_stamp;  /* bit-rate model: a frame is delivered once its stamp has passed */
+    PyTypeObject *msg_type;       /* can.Message, built without its __init__ */
+    PyObject *channel;
+    PyObject *descr[N_FIELDS];    /* its slot descriptors, set directly */
 } Ring;
 
 #if HIL_LOCK_FREE
@@ -93,11 +107,19 @@ static int ring_check(Ring *r) {
     return 0;
 }
 
+static void ring_clear_messages(Ring *r) {
+    Py_CLEAR(r->msg_type);
+    Py_CLEAR(r->channel);
+    for (int i = 0; i < N_FIELDS; i++)
+        Py_CLEAR(r->descr[i]);
+}
+
 static void ring_dealloc(Ring *r) {
     if (r->has_view) {
         PyBuffer_Release(&r->view);
         r->has_view = 0;
     }
+    ring_clear_messages(r);
     Py_TYPE(r)->tp_free((PyObject *)r);
 }
 
@@ -132,6 +154,35 @@ static int ring_init(Ring *r, PyObject *args, PyObject *Py_UNUSED(kwds)) {
     r->node_id = node_id;
     r->busy_tag = BUSY | (node_index << 48);
     return 0;
+}
+
+/* configure(message_type, channel, receive_own, deliver_at_stamp): what recv() builds */
+static PyObject *ring_configure(Ring *r, PyObject *args) {
+    PyObject *type, *channel;
+    int own, at_stamp;
+    if (!PyArg_ParseTuple(args, "O!Opp", &PyType_Type, &type, &channel, &own, &at_stamp))
+        return NULL;
+    ring_clear_messages(r);
+    for (int i = 0; i < N_FIELDS; i++) {
+        PyObject *d = PyObject_GetAttrString(type, FIELD_NAMES[i]);
+        if (d == NULL)
+            return NULL;
+        if (Py_TYPE(d)->tp_descr_set == NULL) {  /* not a slot: Python builds the messages */
+            Py_DECREF(d);
+            ring_clear_messages(r);
+            PyErr_Format(PyExc_TypeError, "%s.%s is not a slot", ((PyTypeObject *)type)->tp_name,
+                         FIELD_NAMES[i]);
+            return NULL;
+        }
+        r->descr[i] = d;
+    }
+    Py_INCREF(type);
+    r->msg_type = (PyTypeObject *)type;
+    Py_INCREF(channel);
+    r->channel = channel;
+    r->receive_own = own;
+    r->deliver_at_stamp = at_stamp;
+    Py_RETURN_NONE;
 }
 
 static PyObject *ring_release(Ring *r, PyObject *Py_UNUSED(ignored)) {
@@ -309,40 +360,91 @@ static PyObject *ring_send_claimed(Ring *r, PyObject *const *args, Py_ssize_t na
 #endif
 }
 
-/* poll(k): frame k as (k, stamp_ns, sender, arbitration_id, flags, dlc, data: bytearray), None
- * when k has not been claimed yet, or a status (code, next_k, word):
- *   (-1, first_k_still_in_ring, 0)  lapped: frames k .. first-1 are gone
- *   (-2, k, busy_word_or_0)         claimed, not yet published (busy_word: its writer is at work)
- *   (-3, k + 1, 0)                  overwritten before or while we copied it: lost */
-static PyObject *ring_poll(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
 #if HIL_LOCK_FREE
-    if (nargs != 1) {
-        PyErr_SetString(PyExc_TypeError, "poll(k)");
+static inline int set_field(Ring *r, PyObject *m, int field, PyObject *value) {
+    if (value == NULL)
+        return -1;
+    int rc = Py_TYPE(r->descr[field])->tp_descr_set(r->descr[field], m, value);
+    Py_DECREF(value);
+    return rc;
+}
+
+static inline PyObject *new_bool(int b) {
+    PyObject *o = b ? Py_True : Py_False;
+    Py_INCREF(o);
+    return o;
+}
+
+static PyObject *build_message(Ring *r, uint64_t stamp, uint64_t sender, uint32_t arb, uint16_t flags,
+                               uint8_t dlc, const unsigned char *data, uint8_t length) {
+    PyObject *m = r->msg_type->tp_alloc(r->msg_type, 0);
+    if (m == NULL)
+        return NULL;
+    Py_INCREF(r->channel);
+    if (set_field(r, m, F_TIMESTAMP, PyFloat_FromDouble((double)stamp / 1e9)) < 0
+        || set_field(r, m, F_ARB, PyLong_FromUnsignedLong(arb)) < 0
+        || set_field(r, m, F_EXT_, new_bool(flags & 1)) < 0
+        || set_field(r, m, F_RTR_, new_bool(flags & 2)) < 0
+        || set_field(r, m, F_ERR_, new_bool(flags & 4)) < 0
+        || set_field(r, m, F_FD_, new_bool(flags & 8)) < 0
+        || set_field(r, m, F_BRS_, new_bool(flags & 16)) < 0
+        || set_field(r, m, F_ESI_, new_bool(flags & 32)) < 0
+        || set_field(r, m, F_CHANNEL, r->channel) < 0
+        || set_field(r, m, F_DLC, PyLong_FromLong(dlc)) < 0
+        || set_field(r, m, F_DATA, PyByteArray_FromStringAndSize((const char *)data, length)) < 0
+        || set_field(r, m, F_IS_RX, new_bool(sender != r->node_id)) < 0) {
+        Py_DECREF(m);
         return NULL;
     }
+    return m;
+}
+#endif
+
+/* recv(): the next frame for this node as a can.Message (own frames skipped unless
+ * receive_own), None when frame next_seq has not been claimed yet, or a status of frame k =
+ * next_seq as (code, k2, word), next_seq left for the caller to move:
+ *   (-1, k2, 0)     lapped: k2 is the oldest frame still in the ring, k .. k2-1 are gone
+ *   (-2, k, word)   claimed, not yet published; word = its writer's busy mark, 0 if not seen yet
+ *   (-3, k + 1, 0)  overwritten before or while we copied it: lost
+ * Needs configure() first. */
+static PyObject *ring_recv(Ring *r, PyObject *Py_UNUSED(ignored)) {
+#if HIL_LOCK_FREE
     if (ring_check(r) < 0)
         return NULL;
-    unsigned long long k = PyLong_AsUnsignedLongLong(args[0]);
-    if (PyErr_Occurred())
+    if (r->msg_type == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "hil_shm ring: configure() first");
         return NULL;
-    uint64_t ws = __atomic_load_n(&r->words[W_CLAIM_SEQ], __ATOMIC_ACQUIRE);
-    if (k > ws)
-        Py_RETURN_NONE;
-    if (ws - k >= r->n_slots)
-        return Py_BuildValue("(iKi)", -1, (unsigned long long)(ws - r->n_slots + 1), 0);
-    unsigned char *slot = slot_of(r, k);
-    uint64_t *seqp = (uint64_t *)slot;
-    uint64_t s = __atomic_load_n(seqp, __ATOMIC_ACQUIRE);
-    if (s == k) {
+    }
+    for (;;) {
+        uint64_t k = r->next_seq;
+        uint64_t ws = __atomic_load_n(&r->words[W_CLAIM_SEQ], __ATOMIC_ACQUIRE);
+        if (k > ws)
+            Py_RETURN_NONE;
+        if (ws - k >= r->n_slots)
+            return Py_BuildValue("(iKi)", -1, (unsigned long long)(ws - r->n_slots + 1), 0);
+        unsigned char *slot = slot_of(r, k);
+        uint64_t *seqp = (uint64_t *)slot;
+        uint64_t s = __atomic_load_n(seqp, __ATOMIC_ACQUIRE);
+        if (s != k) {
+            if (s & BUSY) {
+                uint64_t bk = busy_seq(s, k);
+                if (bk > k)
+                    return Py_BuildValue("(iKi)", -3, (unsigned long long)(k + 1), 0);
+                return Py_BuildValue("(iKK)", -2, (unsigned long long)k, (unsigned long long)(bk == k ? s : 0));
+            }
+            if (s > k)
+                return Py_BuildValue("(iKi)", -3, (unsigned long long)(k + 1), 0);
+            return Py_BuildValue("(iKi)", -2, (unsigned long long)k, 0);
+        }
         unsigned char body[SLOT_BYTES - 8];
-        memcpy(body, slot + 8, 24);  /* header part: stamp, sender, arb, flags, dlc, len */
+        memcpy(body, slot + 8, 24);
         uint8_t length = body[23];
         if (length > DATA_BYTES)
             length = DATA_BYTES;  /* torn: the re-check below rejects it */
         memcpy(body + 24, slot + 32, length);
         __atomic_thread_fence(__ATOMIC_ACQUIRE);
         if (__atomic_load_n(seqp, __ATOMIC_RELAXED) != k)
-            return Py_BuildValue("(iKi)", -3, k + 1, 0);
+            return Py_BuildValue("(iKi)", -3, (unsigned long long)(k + 1), 0);
         uint64_t stamp, sender;
         uint32_t arb;
         uint16_t flags;
@@ -350,34 +452,33 @@ static PyObject *ring_poll(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
         memcpy(&sender, body + 8, 8);
         memcpy(&arb, body + 16, 4);
         memcpy(&flags, body + 20, 2);
-        PyObject *data = PyByteArray_FromStringAndSize((const char *)body + 24, length);
-        if (data == NULL)
-            return NULL;
-        return Py_BuildValue("(KKKkHBN)", k, (unsigned long long)stamp, (unsigned long long)sender,
-                             (unsigned long)arb, flags, body[22], data);
+        if (r->deliver_at_stamp && stamp > mono_ns())
+            Py_RETURN_NONE;  /* still on the wire (bit-rate model) */
+        r->next_seq = k + 1;
+        if (sender == r->node_id && !r->receive_own)
+            continue;
+        return build_message(r, stamp, sender, arb, flags, body[22], body + 24, length);
     }
-    if (s & BUSY) {
-        uint64_t bk = busy_seq(s, k);
-        if (bk > k)
-            return Py_BuildValue("(iKi)", -3, k + 1, 0);
-        return Py_BuildValue("(iKK)", -2, k, (unsigned long long)(bk == k ? s : 0));
-    }
-    if (s > k)
-        return Py_BuildValue("(iKi)", -3, k + 1, 0);
-    return Py_BuildValue("(iKi)", -2, k, 0);
 #else
     PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
     return NULL;
 #endif
 }
 
+static PyMemberDef ring_members[] = {
+    {"next_seq", T_ULONGLONG, offsetof(Ring, next_seq), 0, "the next frame recv() looks at"},
+    {NULL, 0, 0, 0, NULL},
+};
+
 static PyMethodDef ring_methods[] = {
+    {"recv", (PyCFunction)ring_recv, METH_NOARGS,
+     "recv(): the next can.Message for this node, None, or a status tuple; see the module source"},
+    {"configure", (PyCFunction)ring_configure, METH_VARARGS,
+     "configure(message_type, channel, receive_own, deliver_at_stamp): what recv() builds"},
     {"send", (PyCFunction)(void (*)(void))ring_send, METH_FASTCALL,
      "send(arbitration_id, flags, dlc, data, wire_ns): claim, stamp, publish; see the module source"},
     {"send_claimed", (PyCFunction)(void (*)(void))ring_send_claimed, METH_FASTCALL,
      "send_claimed(k, stamp, steal_word, arbitration_id, flags, dlc, data): finish a held claim"},
-    {"poll", (PyCFunction)(void (*)(void))ring_poll, METH_FASTCALL,
-     "poll(k): frame k, None, or a status tuple; see the module source"},
     {"release", (PyCFunction)ring_release, METH_NOARGS, "drop the buffer on the mapping"},
     {NULL, NULL, 0, NULL},
 };
@@ -393,6 +494,7 @@ static PyTypeObject RingType = {
     .tp_init = (initproc)ring_init,
     .tp_dealloc = (destructor)ring_dealloc,
     .tp_methods = ring_methods,
+    .tp_members = ring_members,
 };
 
 static struct PyModuleDef module = {

@@ -67,6 +67,8 @@ from hil.can.shm_wait import precise_sleeps, sleep_poll, wait_futex
 from hil.can.shm_wire import wire_time_ns
 
 LOG = logging.getLogger(__name__)
+#: python-can's bus logger, where BusABC.recv logs every frame at RECV_LOGGING_LEVEL
+_BUS_LOG = logging.getLogger("can.bus")
 
 # bound once: send() and _poll() are the hot paths (a few µs each)
 _flock = fcntl.flock
@@ -201,7 +203,7 @@ class ShmBus(can.BusABC):
         self._node_id = self._seg.node_id
         self._ring = self._seg.ring  # the compiled lock-free ring, None with flock writers
         self._ring_send = None if self._ring is None else self._ring.send
-        self._ring_poll = None if self._ring is None else self._ring.poll
+        self._ring_poll = None if self._ring is None else self._ring.recv
         self._stall_ns = int(stall_timeout_s * 1e9)
         self._pending_k = 0
         self._pending_since_ns = 0
@@ -218,6 +220,9 @@ class ShmBus(can.BusABC):
         self._load_mark = (time.monotonic_ns(), self._u64[W_BUS_BUSY_NS])
         # frames published before we attached are not ours to see (a node joining a running bus)
         self._next_seq = self._u64[W_WRITE_SEQ] + 1
+        if self._ring is not None:
+            self._ring.next_seq = self._next_seq
+            self._ring.configure(Message, name, self.receive_own_messages, bool(self._bitrate))
         self._last_frame_s = time.monotonic()
         super().__init__(channel=name, can_filters=can_filters, **kwargs)
 
@@ -342,26 +347,17 @@ class ShmBus(can.BusABC):
 
     def _poll(self) -> Message | None:
         """The next frame for this node, or None when it has seen everything published."""
-        poll = self._ring_poll
-        if poll is None:
+        recv = self._ring_poll
+        if recv is None:
             return self._poll_flock()
         while True:
-            got = poll(self._next_seq)
-            if got is None:
+            got = recv()  # C: skips own frames, builds the Message (see _shm_ring.c)
+            if got.__class__ is not tuple:
+                if got is not None:
+                    self.stats.frames_received += 1
+                return got
+            if not self._frame_missing(got):  # a status of frame next_seq
                 return None
-            if len(got) == 3:  # not a frame: a status of frame k (see _shm_ring.c)
-                if self._frame_missing(got):
-                    continue
-                return None
-            k, ts, sender, arb, flags, dlc, data = got
-            if self._bitrate and ts > _now_ns():
-                return None  # still on the wire (bit-rate model): deliver when it ends
-            self._next_seq = k + 1
-            own = sender == self._node_id
-            if own and not self.receive_own_messages:
-                continue
-            self.stats.frames_received += 1
-            return self._message(ts, arb, flags, dlc, data, own)
 
     def _message(self, ts: int, arb: int, flags: int, dlc: int, data: bytearray,
                  own: bool) -> Message:
@@ -382,13 +378,14 @@ class ShmBus(can.BusABC):
         """Handle a status of :meth:`Ring.poll`: True when the reader moved on (poll again),
         False while frame k is claimed but not yet published (wait)."""
         code, k, busy = status
+        ring = self._ring
         if code == -1:  # lapped: k is the oldest frame still in the ring
-            self._lost(k - self._next_seq)
-            self._next_seq = k
+            self._lost(k - ring.next_seq)
+            ring.next_seq = k
             return True
         if code == -3:  # overwritten before or while we copied it
             self._lost(1)
-            self._next_seq = k
+            ring.next_seq = k
             return True
         now = _now_ns()
         if self._pending_k != k:
@@ -404,7 +401,7 @@ class ShmBus(can.BusABC):
         LOG.warning("hil_shm channel %s: frame %d skipped: its writer %s", self.channel, k,
                     "died before publishing it" if writer_dead else
                     f"has not published it for {waited / 1e9:.3f} s (stall_timeout_s)")
-        self._next_seq = k + 1
+        ring.next_seq = k + 1
         return True
 
     def _poll_flock(self) -> Message | None:
@@ -446,6 +443,27 @@ class ShmBus(can.BusABC):
             LOG.warning("hil_shm channel %s: receiver overrun, %d frame(s) lost (the reader lagged "
                         "more than the ring of %d slots; counted in bus.stats.frames_lost_overrun, "
                         "this warning is given once)", self.channel, n_frames, self._n)
+
+    def recv(self, timeout: float | None = None) -> Message | None:
+        """python-can's :meth:`can.BusABC.recv` (filters, waiting, ``timeout``), with a shortcut
+        for the common case of the lock-free ring: a frame already waiting that passes the filters
+        is returned at once (the base class's loop, clock reads and log call cost ~1 µs a frame).
+
+        :param timeout: seconds to wait for a frame; None waits for ever.
+        :raises can.CanOperationError: on a bus shut down (or inherited across ``fork()``).
+        """
+        if self._ring_poll is not None and not self._is_shutdown:
+            try:
+                msg = self._poll()
+            except (ValueError, TypeError) as err:  # released by shutdown() in another thread
+                raise self._closed_error() from err
+            if msg is not None and (self._filters is None or self._matches_filters(msg)):
+                if self._futex is None:
+                    self._last_frame_s = time.monotonic()
+                if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+                    _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+                return msg
+        return super().recv(timeout)
 
     def _recv_internal(self, timeout: float | None) -> tuple[Message | None, bool]:
         if self._is_shutdown:
