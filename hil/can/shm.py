@@ -296,11 +296,11 @@ class ShmBus(can.BusABC):
         ring = self._ring
         deadline = _now_ns() + self._stall_ns
         while True:
-            if claim.__class__ is int:
-                if claim < 0:  # type: ignore[operator]
+            if isinstance(claim, int):
+                if claim < 0:
                     self._lost(1)
                 return
-            k, stamp, held = claim  # type: ignore[misc]
+            k, stamp, held = claim
             holder = (held >> 48) & 0xFFF
             steal = 0 if self._seg.node_alive(holder) else held
             if not steal:

@@ -101,7 +101,7 @@ assert HDR_GEOMETRY.size == 40 and NODE.size == NODE_BYTES and SLOT_BODY.size + 
 
 
 
-def lock_free_helper() -> object | None:
+def lock_free_helper() -> Any:
     """The compiled ring module when this process may use it, else None (see :func:`helper_status`)."""
     if _HELPER_MISSING or os.environ.get(HELPER_ENV, "1") == "0":
         return None
@@ -293,7 +293,7 @@ class Segment:
         self.ring: Any = None
         if self.writers == WRITERS_LOCK_FREE:
             assert helper is not None
-            self.ring = helper.Ring(self.mm, self.n_slots, self.slots_off,  # type: ignore[attr-defined]
+            self.ring = helper.Ring(self.mm, self.n_slots, self.slots_off,
                                     self.flags_off, _flags_bytes(self.max_nodes), self.node_index,
                                     self.node_id)
 
