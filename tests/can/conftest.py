@@ -40,3 +40,17 @@ def channel() -> Iterator[str]:
         segment_path(ch).unlink(missing_ok=True)
     if leaked:
         pytest.fail(f"hil_shm segments leaked by this test: {leaked}")
+
+
+@pytest.fixture(params=["lock-free", "flock"])
+def writers(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Run a hil_shm test with each kind of writers: the compiled lock-free ring (skipped where it
+    is not built) and the pure-Python flock fallback (``HIL_SHM_LOCK_FREE=0``, inherited by child
+    processes). Segments the test creates get that kind."""
+    from hil.can.shm_segment import HELPER_ENV, helper_status, lock_free_helper
+
+    if request.param == "flock":
+        monkeypatch.setenv(HELPER_ENV, "0")
+    elif lock_free_helper() is None:
+        pytest.skip(f"no lock-free ring here: {helper_status()}")
+    return str(request.param)

@@ -20,6 +20,9 @@ import pytest
 from hil.can.shm import ShmBus
 from hil.can.shm_segment import W_GENERATION, W_WRITE_SEQ, list_channels, segment_path
 
+#: every test here runs with both kinds of writers (tests/can/conftest.py)
+pytestmark = pytest.mark.usefixtures("writers")
+
 FRAMES = [
     can.Message(arbitration_id=0x123, is_extended_id=False, data=b"\x01\x02\x03"),
     can.Message(arbitration_id=0x7FF, is_extended_id=False, data=bytes(8)),

@@ -30,6 +30,7 @@ def test_fd_wire_time() -> None:
     assert wire_time_ns(8, False, False, False, True, 500_000, 500_000) == classic_bits(0) * 2000
 
 
+@pytest.mark.usefixtures("writers")
 def test_frames_take_their_wire_time_one_after_another(channel: str) -> None:
     wire_s = classic_bits(8) / 500_000  # 270 µs
     with ShmBus(channel, bitrate=500_000) as tx, ShmBus(channel) as rx:
@@ -49,6 +50,7 @@ def test_frames_take_their_wire_time_one_after_another(channel: str) -> None:
     assert [m.arbitration_id for m in got] == list(range(10))
 
 
+@pytest.mark.usefixtures("writers")
 def test_a_full_transmit_queue_raises_after_the_timeout(channel: str) -> None:
     with ShmBus(channel, bitrate=100, tx_queue_s=0.02) as bus:  # 1.35 s per frame
         bus.send(can.Message(arbitration_id=1, is_extended_id=False, data=bytes(8)), timeout=0)
@@ -58,6 +60,7 @@ def test_a_full_transmit_queue_raises_after_the_timeout(channel: str) -> None:
         assert bus.stats.frames_sent == 1
 
 
+@pytest.mark.usefixtures("writers")
 def test_joining_with_another_bitrate_is_refused(channel: str) -> None:
     with ShmBus(channel, bitrate=500_000), ShmBus(channel) as joined:
         assert joined._bitrate == 500_000

@@ -26,6 +26,7 @@ def _drain(bus: can.BusABC) -> list[can.Message]:
     return list(iter(lambda: bus.recv(0), None))
 
 
+@pytest.mark.usefixtures("writers")
 def test_every_reader_sees_one_total_order_of_three_writers(channel: str) -> None:
     n_writers, n_frames = 3, 200
     ready, out = CTX.Queue(), CTX.Queue()
@@ -43,16 +44,20 @@ def test_every_reader_sees_one_total_order_of_three_writers(channel: str) -> Non
         for p in procs:
             p.join(30)
             assert p.exitcode == 0
-        seen_a = [(m.arbitration_id, bytes(m.data)) for m in _drain(local_a)]
+        got_a = _drain(local_a)
+        seen_a = [(m.arbitration_id, bytes(m.data)) for m in got_a]
         seen_b = [(m.arbitration_id, bytes(m.data)) for m in _drain(local_b)]
     assert child_lost == 0 and local_a.stats.frames_lost_overrun == 0
     assert len(seen_a) == n_writers * n_frames
     assert seen_a == seen_b == child_seen
+    stamps = [m.timestamp for m in got_a]
+    assert stamps == sorted(stamps)  # one clock, stamped with the sequence number: never back
     for i in range(n_writers):  # each writer's frames keep their own order inside the total one
         counters = [struct.unpack("<BI", d)[1] for arb, d in seen_a if arb == 0x100 + i]
         assert counters == list(range(n_frames))
 
 
+@pytest.mark.usefixtures("writers")
 def test_a_node_killed_with_sigkill_leaves_the_bus_working(channel: str) -> None:
     with ShmBus(channel) as a, ShmBus(channel) as b:
         ready = CTX.Event()
