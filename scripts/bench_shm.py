@@ -11,8 +11,12 @@ rounds, and the worst max):
 - sustained ``--rate`` frames/s for ``--sustain-s`` between two processes (bursts of 10 frames
   every 10/rate s, like a 1 kHz HIL tick with ten frames): frames lost = sent - received.
 
+``hil_shm`` uses the compiled lock-free ring where it is built (``hil.can._shm_ring``);
+``hil_shm-flock`` is the pure-Python fallback (``HIL_SHM_LOCK_FREE=0``: writers take ``flock``);
 ``hil_shm-poll`` is hil_shm with ``wait="poll"`` (sleep-polling readers instead of futex
-wake-ups). hil_shm runs in the host's namespace; udp_multicast only inside a private network
+wake-ups). ``--locks`` adds what one lock/unlock pair of each candidate primitive costs here
+(flock, a process-shared POSIX semaphore through ctypes) beside a bare ctypes call and the
+lock-free claim (a send). hil_shm runs in the host's namespace; udp_multicast only inside a private network
 namespace (``hil.testing.netns``). All run as the same worker command (``--worker``), so all pay
 the same process start-up. Usage::
 
@@ -41,8 +45,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 BURST = 10
-#: hil_shm (futex wake-ups), hil_shm-poll (wait="poll": 20 µs sleeps), python-can's udp_multicast
-BUSES = ("hil_shm", "hil_shm-poll", "udp_multicast")
+#: hil_shm (lock-free ring, futex wake-ups), hil_shm-flock (the fallback's flock writers),
+#: hil_shm-poll (wait="poll": 20 µs sleeps), python-can's udp_multicast
+BUSES = ("hil_shm", "hil_shm-flock", "hil_shm-poll", "udp_multicast")
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -53,7 +58,58 @@ def _pct(values: list[float], q: float) -> float:
 def _open(interface: str, channel: str) -> can.BusABC:
     if interface == "hil_shm-poll":  # hil_shm with sleep-polling readers instead of the futex
         return can.Bus(interface="hil_shm", channel=channel, wait="poll")
+    if interface == "hil_shm-flock":  # the worker set HIL_SHM_LOCK_FREE=0 (inherited by its children)
+        return can.Bus(interface="hil_shm", channel=channel)
     return can.Bus(interface=interface, channel=channel)
+
+
+def measure_locks(n: int) -> dict[str, float]:
+    """Median µs of one lock/unlock pair of each candidate primitive, a bare ctypes call, and a
+    lock-free hil_shm send, all in this process on a segment-sized file in /dev/shm."""
+    import ctypes
+    import fcntl
+    import mmap
+
+    def med(fn: Any) -> float:
+        ts = []
+        for _ in range(n):
+            t0 = time.perf_counter_ns()
+            fn()
+            ts.append(time.perf_counter_ns() - t0)
+        return statistics.median(ts) / 1e3
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    path = f"/dev/shm/hil_shm_bench_locks.{os.getpid()}"
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+    try:
+        os.ftruncate(fd, 4096)
+        mm = mmap.mmap(fd, 4096)
+        view = ctypes.c_char.from_buffer(mm)
+        sem = ctypes.c_void_p(ctypes.addressof(view))
+        libc.sem_init(sem, 1, 1)  # process-shared, in the mapping
+        sem_wait, sem_post, getpid = libc.sem_wait, libc.sem_post, libc.getpid
+
+        def flock_pair() -> None:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+
+        def sem_pair() -> None:
+            sem_wait(sem)
+            sem_post(sem)
+
+        out = {"flock_pair_us": med(flock_pair), "posix_sem_ctypes_pair_us": med(sem_pair),
+               "ctypes_call_us": med(getpid), "empty_call_us": med(lambda: None)}
+        libc.sem_destroy(sem)
+        del view  # the ctypes export, so the mapping can close
+        mm.close()
+    finally:
+        os.close(fd)
+        os.unlink(path)
+    channel = f"bench-{uuid.uuid4().hex[:12]}"
+    with can.Bus(interface="hil_shm", channel=channel) as tx:
+        msg = can.Message(arbitration_id=0x123, is_extended_id=False, data=bytes(8))
+        out["lock_free_send_us"] = med(lambda: tx.send(msg))
+    return out
 
 
 def _sleep_until_ns(t_ns: int) -> None:
@@ -206,6 +262,8 @@ def measure_sustained(interface: str, channel: str, rate_hz: int, seconds: float
 def worker(interface: str, channel: str, args: argparse.Namespace) -> dict[str, Any]:
     """Every measurement on one bus; the dict printed as JSON by ``--worker``."""
     res: dict[str, Any] = {"interface": interface}
+    if interface == "hil_shm" and args.locks:
+        res.update(measure_locks(args.cost_frames))
     res.update(measure_costs(interface, channel, args.cost_frames))
     res.update(measure_latency(interface, channel, args.latency_frames, args.period_us))
     res.update({f"sustain_{k}": v for k, v in
@@ -217,7 +275,7 @@ def _worker_cmd(interface: str, args: argparse.Namespace) -> list[str]:
     return [sys.executable, str(Path(__file__).resolve()), "--worker", interface,
             "--cost-frames", str(args.cost_frames), "--latency-frames", str(args.latency_frames),
             "--period-us", str(args.period_us), "--rate", str(args.rate),
-            "--sustain-s", str(args.sustain_s)]
+            "--sustain-s", str(args.sustain_s)] + (["--locks"] if args.locks else [])
 
 
 def run_round(interface: str, args: argparse.Namespace) -> dict[str, Any] | None:
@@ -281,8 +339,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sustain-s", type=float, default=3.0)
     p.add_argument("--only", choices=BUSES, help="one bus only")
     p.add_argument("--json", type=Path, help="write the summary and every round here")
+    p.add_argument("--locks", action="store_true",
+                   help="also time one lock/unlock pair of flock and a POSIX semaphore (ctypes)")
     args = p.parse_args(argv)
     if args.worker:
+        if args.worker == "hil_shm-flock":
+            from hil.can.shm_segment import HELPER_ENV
+
+            os.environ[HELPER_ENV] = "0"
         if args.worker.startswith("hil_shm"):
             channel = f"bench-{uuid.uuid4().hex[:12]}"
         else:
@@ -308,6 +372,13 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         return 1
     print_table(rows, args)
+    locks = [r for r in rows if "flock_pair_us" in r]
+    if locks:
+        r = locks[0]
+        print(f"\none lock/unlock pair (µs, median): flock {r['flock_pair_us']:.2f}, POSIX semaphore "
+              f"via ctypes {r['posix_sem_ctypes_pair_us']:.2f}; one ctypes call {r['ctypes_call_us']:.2f}, "
+              f"an empty Python call {r['empty_call_us']:.2f}; a whole lock-free hil_shm send "
+              f"{r['lock_free_send_us']:.2f}")
     print(f"\nhost: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the end "
           f"(shared by other engineers), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     if args.json:
