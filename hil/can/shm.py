@@ -40,7 +40,6 @@ those sleeps are short), and after ``idle_after_s`` without a frame every ``idle
 
 from __future__ import annotations
 
-import fcntl
 import logging
 import os
 import threading
@@ -52,10 +51,9 @@ from typing import Any
 import can
 from can import BusState, CanProtocol, Message
 
+from hil.can.shm_flock import F_BRS, F_ERR, F_ESI, F_EXT, F_FD, F_RTR, poll_flock, send_flock
 from hil.can.shm_segment import (
     DATA_BYTES,
-    SLOT_BODY,
-    SLOT_BYTES,
     W_BUS_BUSY_NS,
     W_BUS_FREE_NS,
     W_PUBLISHED,
@@ -63,6 +61,7 @@ from hil.can.shm_segment import (
     Segment,
     list_channels,
 )
+from hil.can.shm_stall import frame_missing, send_held
 from hil.can.shm_wait import precise_sleeps, sleep_poll, wait_futex
 from hil.can.shm_wire import wire_time_ns
 
@@ -70,14 +69,7 @@ LOG = logging.getLogger(__name__)
 #: python-can's bus logger, where BusABC.recv logs every frame at RECV_LOGGING_LEVEL
 _BUS_LOG = logging.getLogger("can.bus")
 
-# bound once: send() and _poll() are the hot paths (a few µs each)
-_flock = fcntl.flock
-_LOCK_EX = fcntl.LOCK_EX
-_LOCK_UN = fcntl.LOCK_UN
 _now_ns = time.monotonic_ns
-_pack_body = SLOT_BODY.pack_into
-_unpack_body = SLOT_BODY.unpack_from
-_new_message = Message.__new__
 
 DEFAULT_CHANNEL = "shm0"
 
@@ -93,15 +85,6 @@ def _after_fork_in_child() -> None:
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
-
-# slot flag bits
-F_EXT, F_RTR, F_ERR, F_FD, F_BRS, F_ESI = 1, 2, 4, 8, 16, 32
-#: flag bits -> (is_extended_id, is_remote_frame, is_error_frame, is_fd, bitrate_switch,
-#: error_state_indicator): one index instead of six bool() calls per received frame
-_FLAG_BITS = tuple(tuple(bool(f & bit) for bit in (F_EXT, F_RTR, F_ERR, F_FD, F_BRS, F_ESI))
-                   for f in range(64))
-#: a reader waits this long for a claimed frame before it checks whether its writer still lives
-_STALL_CHECK_NS = 2_000_000
 
 @dataclass
 class ShmBusStats:
@@ -257,60 +240,10 @@ class ShmBus(can.BusABC):
         if ring_send is not None:  # lock-free: claim, stamp, write, publish, wake in one C call
             k = ring_send(msg.arbitration_id, flags, msg.dlc & 0xFF, data, wire_ns)
             if k.__class__ is not int or k < 0:  # a full lap behind an older writer (rare)
-                self._send_held(k, msg.arbitration_id, flags, msg.dlc & 0xFF, data)
+                send_held(self, k, msg.arbitration_id, flags, msg.dlc & 0xFF, data)
             self.stats.frames_sent += 1
             return
-        u64 = self._u64
-        fd = self._lock_fd
-        with self._send_lock:
-            _flock(fd, _LOCK_EX)  # the writers' lock: see hil.can.shm_segment
-            try:
-                k = u64[W_WRITE_SEQ] + 1
-                off = self._slots_off + ((k - 1) % self._n) * SLOT_BYTES
-                u64[off >> 3] = 0  # busy: a reader that copies now sees seq change and drops it
-                stamp = _now_ns()
-                if wire_ns:  # on the wire after every frame before it; stamped when it ends
-                    stamp = max(stamp, u64[W_BUS_FREE_NS]) + wire_ns
-                    u64[W_BUS_FREE_NS] = stamp
-                    u64[W_BUS_BUSY_NS] += wire_ns
-                _pack_body(self._mm, off + 8, stamp, self._node_id, msg.arbitration_id, flags,
-                           msg.dlc & 0xFF, length, data)
-                u64[off >> 3] = k
-                u64[W_WRITE_SEQ] = k
-                u64[W_PUBLISHED] = k  # the futex word readers sleep on
-            finally:
-                _flock(fd, _LOCK_UN)
-        # after the unlock: its locked instructions make our write_seq store visible before we
-        # look at the wait flags (x86-64 TSO), so a reader that raised its flag too late for us
-        # to see finds the new write_seq in FUTEX_WAIT and does not sleep (hil.can.shm_wait)
-        if self._futex_wake is not None and self._mm.find(b"\x01", self._flags_off, self._slots_off) >= 0:
-            self._futex_wake()
-        self.stats.frames_sent += 1
-
-    def _send_held(self, claim: int | tuple[int, int, int], arb: int, flags: int, dlc: int,
-                   data: bytes | bytearray) -> None:
-        """Lock-free ring, the rare case: our frame's slot is still held by a writer a full ring
-        lap older (preempted mid-write, or killed). Wait while that writer lives; take the slot
-        over once it is dead. A negative ``claim`` means a newer writer has the slot already:
-        our frame was lapped before we could write it (counted like any overrun)."""
-        ring = self._ring
-        deadline = _now_ns() + self._stall_ns
-        while True:
-            if isinstance(claim, int):
-                if claim < 0:
-                    self._lost(1)
-                return
-            k, stamp, held = claim
-            holder = (held >> 48) & 0xFFF
-            steal = 0 if self._seg.node_alive(holder) else held
-            if not steal:
-                if _now_ns() > deadline:
-                    raise can.CanOperationError(
-                        f"hil_shm channel {self.channel}: frame {k} not sent: its slot is still held "
-                        f"by node index {holder}, a writer one ring lap ({self._n} frames) older, "
-                        f"after stall_timeout_s={self._stall_ns / 1e9:g} s")
-                time.sleep(20e-6)
-            claim = ring.send_claimed(k, stamp, steal, arb, flags, dlc, data)
+        send_flock(self, msg, flags, length, wire_ns)
 
     def _wait_for_tx_queue(self, timeout: float | None) -> None:
         """Bit-rate model: wait while the frames already queued occupy the wire > tx_queue_s."""
@@ -349,92 +282,15 @@ class ShmBus(can.BusABC):
         """The next frame for this node, or None when it has seen everything published."""
         recv = self._ring_poll
         if recv is None:
-            return self._poll_flock()
+            return poll_flock(self)
         while True:
             got = recv()  # C: skips own frames, builds the Message (see _shm_ring.c)
             if got.__class__ is not tuple:
                 if got is not None:
                     self.stats.frames_received += 1
                 return got
-            if not self._frame_missing(got):  # a status of frame next_seq
+            if not frame_missing(self, got):  # a status of frame next_seq
                 return None
-
-    def _message(self, ts: int, arb: int, flags: int, dlc: int, data: bytearray,
-                 own: bool) -> Message:
-        """A :class:`can.Message` without its ``__init__`` (keyword parsing cost 2 µs a frame):
-        every slot set here, as ``Message(..., check=False)`` would."""
-        m = _new_message(Message)
-        (m.is_extended_id, m.is_remote_frame, m.is_error_frame, m.is_fd, m.bitrate_switch,
-         m.error_state_indicator) = _FLAG_BITS[flags & 63]
-        m.timestamp = ts / 1e9
-        m.arbitration_id = arb
-        m.channel = self.channel
-        m.dlc = dlc
-        m.data = data
-        m.is_rx = not own
-        return m
-
-    def _frame_missing(self, status: tuple[int, int, int]) -> bool:
-        """Handle a status of :meth:`Ring.poll`: True when the reader moved on (poll again),
-        False while frame k is claimed but not yet published (wait)."""
-        code, k, busy = status
-        ring = self._ring
-        if code == -1:  # lapped: k is the oldest frame still in the ring
-            self._lost(k - ring.next_seq)
-            ring.next_seq = k
-            return True
-        if code == -3:  # overwritten before or while we copied it
-            self._lost(1)
-            ring.next_seq = k
-            return True
-        now = _now_ns()
-        if self._pending_k != k:
-            self._pending_k, self._pending_since_ns = k, now
-            return False
-        waited = now - self._pending_since_ns
-        if waited < _STALL_CHECK_NS:
-            return False
-        writer_dead = busy != 0 and not self._seg.node_alive((busy >> 48) & 0xFFF)
-        if not writer_dead and waited < self._stall_ns:
-            return False
-        self.stats.frames_lost_stalled += 1
-        LOG.warning("hil_shm channel %s: frame %d skipped: its writer %s", self.channel, k,
-                    "died before publishing it" if writer_dead else
-                    f"has not published it for {waited / 1e9:.3f} s (stall_timeout_s)")
-        ring.next_seq = k + 1
-        return True
-
-    def _poll_flock(self) -> Message | None:
-        """:meth:`_poll` on a segment with flock writers (``write_seq`` published after the slot)."""
-        u64 = self._u64
-        n = self._n
-        while True:
-            ws = u64[W_WRITE_SEQ]
-            k = self._next_seq
-            if k > ws:
-                return None
-            if ws - k >= n:  # the writers lapped us: frames k .. ws-n are gone
-                self._lost(ws - n + 1 - k)
-                k = self._next_seq = ws - n + 1
-            off = self._slots_off + ((k - 1) % n) * SLOT_BYTES
-            seq = off >> 3
-            if u64[seq] != k:  # being overwritten (0) or already overwritten (> k)
-                self._lost(1)
-                self._next_seq = k + 1
-                continue
-            ts, sender, arb, flags, dlc, length, data = _unpack_body(self._mm, off + 8)
-            if u64[seq] != k:  # overwritten while we copied
-                self._lost(1)
-                self._next_seq = k + 1
-                continue
-            if self._bitrate and ts > _now_ns():
-                return None  # still on the wire (bit-rate model): deliver when it ends
-            self._next_seq = k + 1
-            own = sender == self._node_id
-            if own and not self.receive_own_messages:
-                continue
-            self.stats.frames_received += 1
-            return self._message(ts, arb, flags, dlc, bytearray(data[:length]), own)
 
     def _lost(self, n_frames: int) -> None:
         self.stats.frames_lost_overrun += n_frames
