@@ -15,8 +15,9 @@ rounds, and the worst max):
 ``hil_shm-flock`` is the pure-Python fallback (``HIL_SHM_LOCK_FREE=0``: writers take ``flock``);
 ``hil_shm-poll`` is hil_shm with ``wait="poll"`` (sleep-polling readers instead of futex
 wake-ups). ``--locks`` adds what one lock/unlock pair of each candidate primitive costs here
-(flock, a process-shared POSIX semaphore through ctypes) beside a bare ctypes call and the
-lock-free claim (a send). hil_shm runs in the host's namespace; udp_multicast only inside a private network
+(flock, a process-shared POSIX semaphore through ctypes) beside a bare ctypes call and a whole
+lock-free send, and the host's wake floor: the same one-way probe through a pipe, the reader
+blocked in ``os.read``. hil_shm runs in the host's namespace; udp_multicast only inside a private network
 namespace (``hil.testing.netns``). All run as the same worker command (``--worker``), so all pay
 the same process start-up. Usage::
 
@@ -200,6 +201,49 @@ def measure_latency(interface: str, channel: str, n: int, period_us: int) -> dic
             "lat_max_us": max(lat_us), "lat_frames": len(lat_us), "lat_sent": n}
 
 
+def _pipe_reader(fd_r: int, n: int, ready: Any, out: Any) -> None:
+    _precise_timers()
+    lat_us: list[float] = []
+    ready.set()
+    while len(lat_us) < n:
+        data = os.read(fd_r, 8)
+        now = time.perf_counter_ns()
+        if len(data) < 8:
+            break
+        lat_us.append((now - struct.unpack("<Q", data)[0]) / 1e3)
+    out.put(lat_us)
+
+
+def measure_wake_floor(n: int, period_us: int) -> dict[str, float]:
+    """One-way latency of the plainest kernel wake-up between two Python processes: a reader
+    blocked in ``os.read`` on a pipe, the writer writing its clock every ``period_us``. What hil_shm
+    cannot beat with a sleeping reader on this host at this hour."""
+    ctx = multiprocessing.get_context("fork")  # the pipe's descriptors go to the child
+    fd_r, fd_w = os.pipe()
+    ready, out = ctx.Event(), ctx.Queue()
+    proc = ctx.Process(target=_pipe_reader, args=(fd_r, n, ready, out))
+    try:
+        proc.start()
+        if not ready.wait(60):
+            raise RuntimeError("pipe reader did not start within 60 s")
+        _precise_timers()
+        time.sleep(0.1)
+        t_next = time.perf_counter_ns()
+        for _ in range(n):
+            t_next += period_us * 1000
+            _sleep_until_ns(t_next)
+            os.write(fd_w, struct.pack("<Q", time.perf_counter_ns()))
+        lat_us: list[float] = out.get(timeout=60)
+        proc.join(30)
+    finally:
+        os.close(fd_w)
+        os.close(fd_r)
+        if proc.is_alive():
+            proc.kill()
+    return {"pipe_lat_med_us": statistics.median(lat_us), "pipe_lat_p99_us": _pct(lat_us, 0.99),
+            "pipe_lat_max_us": max(lat_us)}
+
+
 def _sustain_reader(interface: str, channel: str, ready: Any, out: Any) -> None:
     _precise_timers()
     bus = _open(interface, channel)
@@ -264,6 +308,7 @@ def worker(interface: str, channel: str, args: argparse.Namespace) -> dict[str, 
     res: dict[str, Any] = {"interface": interface}
     if interface == "hil_shm" and args.locks:
         res.update(measure_locks(args.cost_frames))
+        res.update(measure_wake_floor(args.latency_frames, args.period_us))
     res.update(measure_costs(interface, channel, args.cost_frames))
     res.update(measure_latency(interface, channel, args.latency_frames, args.period_us))
     res.update({f"sustain_{k}": v for k, v in
@@ -340,7 +385,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", choices=BUSES, help="one bus only")
     p.add_argument("--json", type=Path, help="write the summary and every round here")
     p.add_argument("--locks", action="store_true",
-                   help="also time one lock/unlock pair of flock and a POSIX semaphore (ctypes)")
+                   help="also time one lock/unlock pair of flock and a POSIX semaphore (ctypes), "
+                        "and the wake floor (one-way latency through a pipe)")
     args = p.parse_args(argv)
     if args.worker:
         if args.worker == "hil_shm-flock":
@@ -379,6 +425,8 @@ def main(argv: list[str] | None = None) -> int:
               f"via ctypes {r['posix_sem_ctypes_pair_us']:.2f}; one ctypes call {r['ctypes_call_us']:.2f}, "
               f"an empty Python call {r['empty_call_us']:.2f}; a whole lock-free hil_shm send "
               f"{r['lock_free_send_us']:.2f}")
+        print(f"wake floor, a reader blocked in os.read on a pipe (µs): one-way median "
+              f"{r['pipe_lat_med_us']:.1f}, p99 {r['pipe_lat_p99_us']:.1f}, max {r['pipe_lat_max_us']:.0f}")
     print(f"\nhost: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the end "
           f"(shared by other engineers), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     if args.json:
