@@ -20,6 +20,8 @@ from hil.can.shm_segment import (
     NODE,
     NODE_BYTES,
     W_WRITE_SEQ,
+    W_WRITERS,
+    WRITERS_LOCK_FREE,
     list_channels,
     process_alive,
     segment_path,
@@ -46,8 +48,11 @@ def inspect_channel(channel: str, clean: bool = False) -> dict[str, object]:
             head = os.pread(fd, HEADER_BYTES, 0)
             geometry = HDR_GEOMETRY.unpack_from(head, 0)
             if geometry[0] == MAGIC:
-                info.update(slots=geometry[3], bitrate=geometry[7],
-                            frames=int.from_bytes(head[W_WRITE_SEQ * 8:W_WRITE_SEQ * 8 + 8], sys.byteorder))
+                word = W_WRITERS * 8
+                info.update(slots=geometry[3], bitrate=geometry[7], version=geometry[1],
+                            frames=int.from_bytes(head[W_WRITE_SEQ * 8:W_WRITE_SEQ * 8 + 8], sys.byteorder),
+                            writers="lock-free" if int.from_bytes(head[word:word + 8], sys.byteorder)
+                            == WRITERS_LOCK_FREE else "flock")
                 table = os.pread(fd, geometry[5] * NODE_BYTES, HEADER_BYTES)
                 for i in range(geometry[5]):
                     node_id, pid, _r, start, _a = NODE.unpack_from(table, i * NODE_BYTES)
@@ -76,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         state = "removed (no live node)" if info["removed"] else ""
         line = (f"{ch:<32} nodes {info.get('live_nodes', '?')}/{info.get('registered_nodes', '?')} live, "
                 f"{info.get('slots', '?')} slots, {info.get('frames', '?')} frames, "
-                f"bitrate {info.get('bitrate', '?')} {state}")
+                f"bitrate {info.get('bitrate', '?')}, {info.get('writers', '?')} writers {state}")
         sys.stdout.write(line.rstrip() + "\n")
     return 0
 

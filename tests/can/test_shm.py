@@ -161,7 +161,8 @@ def test_a_segment_left_by_a_dead_process_is_reinitialised(channel: str) -> None
     assert channel not in list_channels()
 
 
-def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.CaptureFixture[str],
+                                                  writers: str) -> None:
     from hil.can.shm_tool import inspect_channel, main
 
     code = ("import os, can\n"
@@ -175,7 +176,7 @@ def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.C
         out = capsys.readouterr().out
         assert f"{channel}-live" in out
         assert any(ln.startswith(channel + " ") and "nodes 0/1 live, 32 slots, 1 frames" in ln
-                   for ln in out.splitlines())
+                   and f"{writers} writers" in ln for ln in out.splitlines())
         info = inspect_channel(channel, clean=True)
     assert info["removed"] is True and info["live_nodes"] == 0 and info["registered_nodes"] == 1
     assert not segment_path(channel).exists()
