@@ -1,16 +1,17 @@
-"""Sleeping until a frame arrives: a Linux futex on the segment's ``write_seq`` word.
+"""Sleeping until a frame arrives: a Linux futex on the segment's ``published`` word.
 
 A reader that finds nothing raises its wait flag (one byte in the segment that only it writes),
-checks the ring once more, and sleeps in ``FUTEX_WAIT`` on the low 32 bits of ``write_seq``; a
-writer that finds a raised flag after publishing calls ``FUTEX_WAKE``. No frame is missed: the
-kernel compares the word under its own lock before it sleeps, the writer publishes ``write_seq``
-and releases the writers' lock (a syscall with locked instructions, which on x86-64 makes its
-store visible) before it scans the flags, and the reader's flag store is visible before the
-kernel's compare (also behind locked instructions). Either the writer sees the flag and wakes
-the reader, or the reader's compare sees the new ``write_seq`` and returns at once. Each sleep
-is capped (``CHUNK_S``) so a shut-down bus costs at most that. Shared (not private) futexes work
-across processes on the same file; the call goes through ``ctypes`` to ``syscall(2)``, which
-releases the GIL while it sleeps.
+checks the ring once more, and sleeps in ``FUTEX_WAIT`` on the low 32 bits of ``published``
+(incremented by every writer after it publishes a frame); a writer that finds a raised flag
+after that increment calls ``FUTEX_WAKE``. No frame is missed: the kernel queues the reader and
+compares the word behind a locked instruction, and the writer's increment is itself a locked
+instruction (lock-free ring: ``lock xadd``; flock fallback: the unlock syscall after the store)
+that comes before its flag scan. Either the writer's increment comes first, and the kernel's
+compare sees it and returns at once, or the compare comes first, and the writer sees the flag
+and wakes the queued reader (docs/hil_shm.md, "Memory-ordering argument"). Each sleep is capped
+(``CHUNK_S``) so a shut-down bus costs at most that. Shared (not private) futexes work across
+processes on the same file; the call goes through ``ctypes`` to ``syscall(2)``, which releases
+the GIL while it sleeps.
 
 Where there is no futex (not Linux, unknown architecture) :func:`futex_for` returns None and the
 bus sleep-polls instead.

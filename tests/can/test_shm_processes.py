@@ -59,7 +59,9 @@ def test_every_reader_sees_one_total_order_of_three_writers(channel: str) -> Non
 
 @pytest.mark.usefixtures("writers")
 def test_a_node_killed_with_sigkill_leaves_the_bus_working(channel: str) -> None:
-    with ShmBus(channel) as a, ShmBus(channel) as b:
+    # lock-free: a kill between claim and busy mark leaves a frame no writer is known to own,
+    # skipped after stall_timeout_s (the flock fallback ignores it)
+    with ShmBus(channel) as a, ShmBus(channel, stall_timeout_s=0.1) as b:
         ready = CTX.Event()
         p = CTX.Process(target=shm_children.spammer, args=(channel, ready))
         p.start()
@@ -171,3 +173,21 @@ def test_python_can_logger_is_a_node(channel: str) -> None:
     assert len(frames) == 2, lines
     assert "ID:      123    S Rx" in frames[0] and "de ad be ef" in frames[0]
     assert "001abcde" in frames[1] and "DL: 12" in frames[1]
+
+
+def test_without_the_compiled_ring_hil_shm_uses_flock_writers(channel: str) -> None:
+    # as after `pip install -e .` on a machine without a C compiler: the import of the ring fails
+    code = ("import sys\n"
+            "sys.modules['hil.can._shm_ring'] = None  # import now raises ImportError\n"
+            "import can\n"
+            "from hil.can.shm_segment import helper_status\n"
+            "print(helper_status())\n"
+            f"with can.Bus(interface='hil_shm', channel={channel!r}, receive_own_messages=True) as b:\n"
+            "    b.send(can.Message(arbitration_id=0x42, is_extended_id=False, data=b'x'))\n"
+            "    m = b.recv(5.0)\n"
+            "    print(b.channel_info, m.arbitration_id)\n")
+    env = {k: v for k, v in os.environ.items() if k != "HIL_SHM_LOCK_FREE"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         check=True, env=env).stdout.splitlines()
+    assert out[0].startswith("flock writers: hil.can._shm_ring is not built (")
+    assert out[1].endswith("flock writers) 66")
