@@ -42,10 +42,8 @@ take it).
 from __future__ import annotations
 
 import fcntl
-import logging
 import mmap
 import os
-import platform
 import re
 import struct
 import time
@@ -54,15 +52,8 @@ from typing import Any
 
 import can
 
+from hil.can.shm_helper import HELPER_ENV, helper_status, lock_free_helper, warn_memory_ordering
 from hil.can.shm_wait import futex_for
-
-try:  # the compiled lock-free ring (pyproject.toml ext-modules; optional)
-    from hil.can import _shm_ring
-except ImportError as _err:  # no compiler at install time: the flock writers
-    _shm_ring = None  # type: ignore[assignment]
-    _HELPER_MISSING = f"hil.can._shm_ring is not built ({_err})"
-else:
-    _HELPER_MISSING = "" if _shm_ring.LOCK_FREE else "hil.can._shm_ring has no lock-free ring on this machine"
 
 #: where Linux keeps POSIX shared memory (tmpfs); segments are plain files in it
 SHM_DIR = Path("/dev/shm")
@@ -90,8 +81,6 @@ W_WRITERS = 12
 WRITERS_LOCK_FREE = 2
 #: ``writers`` of a segment whose writers take ``flock`` (the pure-Python fallback)
 WRITERS_FLOCK = 1
-#: the environment variable that turns the lock-free ring off (``0``) for segments this process creates
-HELPER_ENV = "HIL_SHM_LOCK_FREE"
 #: bit 63 of a slot's seq word: a lock-free writer is writing it (bits 48-59: its node index)
 SLOT_BUSY = 1 << 63
 NODE = struct.Struct("@QIIQQ")
@@ -101,36 +90,7 @@ assert HDR_GEOMETRY.size == 40 and NODE.size == NODE_BYTES and SLOT_BODY.size + 
 
 
 
-def lock_free_helper() -> Any:
-    """The compiled ring module when this process may use it, else None (see :func:`helper_status`)."""
-    if _HELPER_MISSING or os.environ.get(HELPER_ENV, "1") == "0":
-        return None
-    return _shm_ring
-
-
-def helper_status() -> str:
-    """One line on which writers this process uses for the segments it creates, and why."""
-    if _HELPER_MISSING:
-        return f"flock writers: {_HELPER_MISSING}"
-    if os.environ.get(HELPER_ENV, "1") == "0":
-        return f"flock writers: {HELPER_ENV}=0"
-    return "lock-free writers (hil.can._shm_ring)"
-
-
 _CHANNEL_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
-
-
-_TSO_MACHINES = ("x86_64", "AMD64", "i386", "i686")
-_warned_ordering: list[bool] = []
-
-
-def _warn_memory_ordering() -> None:
-    """Warn once on machines without x86's store order (docs/hil_shm.md, Limits)."""
-    if platform.machine() not in _TSO_MACHINES and not _warned_ordering:
-        _warned_ordering.append(True)
-        logging.getLogger("hil.can.shm").warning(
-            "hil_shm on %s: the lock-free read path relies on x86-64 store ordering; a reader may "
-            "see a torn frame here", platform.machine())
 
 
 def segment_path(channel: str) -> Path:
@@ -220,7 +180,7 @@ class Segment:
             if rate is not None and not 0 <= rate <= 100_000_000:
                 raise ValueError(f"hil_shm {what} {rate}: expected 0 (no bit-rate model) .. 1e8 bit/s")
         self.channel = channel
-        _warn_memory_ordering()
+        warn_memory_ordering()
         for _attempt in range(100):
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o600)
             fcntl.flock(fd, fcntl.LOCK_EX)
