@@ -14,17 +14,20 @@ way (python-can's ``can.interface`` entry point, declared in hil's ``pyproject.t
 It behaves like one CAN bus:
 
 - every frame reaches every other node attached to the channel, all in one total order: the
-  segment's sequence number, assigned under the writers' lock;
+  segment's sequence number, claimed with one atomic compare-and-swap (the compiled lock-free
+  ring, :mod:`hil.can._shm_ring`) or under the writers' ``flock`` (the pure-Python fallback);
 - the sender sees its own frame only with ``receive_own_messages=True`` (then ``is_rx`` False);
 - one clock stamps every frame: ``CLOCK_MONOTONIC`` (:func:`time.monotonic_ns`, which on Linux is
-  also :func:`time.perf_counter`'s clock and shared by all processes), taken under the lock, so
-  timestamps never decrease along the sequence;
+  also :func:`time.perf_counter`'s clock and shared by all processes), taken together with the
+  sequence number, so timestamps never decrease along the sequence;
 - classic and FD frames (up to 64 bytes, ``bitrate_switch``, ``error_state_indicator``), remote
   and error frames, 11- and 29-bit identifiers; python-can's filters (in software, by
   :class:`can.BusABC`);
 - a reader that falls more than the ring behind loses the oldest frames, like a controller
   overrun: counted in :attr:`ShmBus.stats` (``frames_lost_overrun``) and logged once;
-- a node killed with SIGKILL leaves the bus working (the kernel drops its lock); the segment is
+- a node killed with SIGKILL leaves the bus working (its claimed, unpublished frame is skipped by
+  the readers and its slot taken over by the next writer; the fallback's lock is dropped by the
+  kernel); the segment is
   unlinked when the last node shuts down, and one left by crashed runs (every registered pid
   dead) is reinitialised by the next attach.
 
@@ -37,7 +40,6 @@ those sleeps are short), and after ``idle_after_s`` without a frame every ``idle
 
 from __future__ import annotations
 
-import fcntl
 import logging
 import os
 import threading
@@ -49,28 +51,25 @@ from typing import Any
 import can
 from can import BusState, CanProtocol, Message
 
+from hil.can.shm_flock import F_BRS, F_ERR, F_ESI, F_EXT, F_FD, F_RTR, poll_flock, send_flock
 from hil.can.shm_segment import (
     DATA_BYTES,
-    SLOT_BODY,
-    SLOT_BYTES,
     W_BUS_BUSY_NS,
     W_BUS_FREE_NS,
+    W_PUBLISHED,
     W_WRITE_SEQ,
     Segment,
     list_channels,
 )
+from hil.can.shm_stall import frame_missing, send_held
 from hil.can.shm_wait import precise_sleeps, sleep_poll, wait_futex
 from hil.can.shm_wire import wire_time_ns
 
 LOG = logging.getLogger(__name__)
+#: python-can's bus logger, where BusABC.recv logs every frame at RECV_LOGGING_LEVEL
+_BUS_LOG = logging.getLogger("can.bus")
 
-# bound once: send() and _poll() are the hot paths (a few µs each)
-_flock = fcntl.flock
-_LOCK_EX = fcntl.LOCK_EX
-_LOCK_UN = fcntl.LOCK_UN
 _now_ns = time.monotonic_ns
-_pack_body = SLOT_BODY.pack_into
-_unpack_body = SLOT_BODY.unpack_from
 
 DEFAULT_CHANNEL = "shm0"
 
@@ -87,9 +86,6 @@ def _after_fork_in_child() -> None:
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
-# slot flag bits
-F_EXT, F_RTR, F_ERR, F_FD, F_BRS, F_ESI = 1, 2, 4, 8, 16, 32
-
 @dataclass
 class ShmBusStats:
     """Counters of one :class:`ShmBus` (this node only)."""
@@ -102,6 +98,9 @@ class ShmBusStats:
     #: frames published that this node never saw because it lagged more than the ring (every
     #: lapped frame, its own included)
     frames_lost_overrun: int = 0
+    #: lock-free ring only: frames claimed by a writer that died (or stalled longer than
+    #: ``stall_timeout_s``) before publishing them; skipped so the bus goes on
+    frames_lost_stalled: int = 0
 
 
 class ShmBus(can.BusABC):
@@ -127,6 +126,11 @@ class ShmBus(can.BusABC):
     :param tx_queue_s: bit-rate model: :meth:`send` waits (up to its ``timeout``, None = forever)
         while the frames already queued need more than this to drain, then raises
         :exc:`can.CanOperationError`.
+    :param stall_timeout_s: lock-free ring: how long a reader holds back the frames after one
+        whose writer claimed it but has not published it yet (preempted) before it skips it
+        (counted in ``stats.frames_lost_stalled``); one whose writer died is skipped as soon as
+        that is seen. A sender whose slot is still held by a live writer one ring lap older waits
+        this long too. Default 0.5 s.
     :param can_filters: python-can filters, applied in software.
     :raises can.CanInitializationError: see :class:`hil.can.shm_segment.Segment`.
     :raises ValueError: bad channel name or sizes.
@@ -147,6 +151,7 @@ class ShmBus(can.BusABC):
         data_bitrate: int | None = None,
         tx_queue_s: float = 0.1,
         wait: str = "auto",
+        stall_timeout_s: float = 0.5,
         **kwargs: Any,
     ) -> None:
         name = str(channel if channel is not None else DEFAULT_CHANNEL)
@@ -161,7 +166,8 @@ class ShmBus(can.BusABC):
         _OPEN_BUSES.add(self)
         self.channel = name
         self.channel_info = (f"hil_shm channel {name} ({self._seg.path}, {self._seg.n_slots} slots, "
-                             f"node {self._seg.node_id})")
+                             f"node {self._seg.node_id}, "
+                             f"{'lock-free' if self._seg.ring is not None else 'flock'} writers)")
         self.receive_own_messages = bool(receive_own_messages)
         self._can_protocol = CanProtocol.CAN_FD if fd else CanProtocol.CAN_20
         self._fd = bool(fd)
@@ -178,6 +184,12 @@ class ShmBus(can.BusABC):
         self._flags_off = self._seg.flags_off
         self._futex_wake = None if self._seg.futex is None else self._seg.futex.wake
         self._node_id = self._seg.node_id
+        self._ring = self._seg.ring  # the compiled lock-free ring, None with flock writers
+        self._ring_send = None if self._ring is None else self._ring.send
+        self._ring_poll = None if self._ring is None else self._ring.recv
+        self._stall_ns = int(stall_timeout_s * 1e9)
+        self._pending_k = 0
+        self._pending_since_ns = 0
         self._lock_fd = self._seg.fd
         self._bitrate = self._seg.bitrate
         self._data_bitrate = self._seg.data_bitrate or self._bitrate
@@ -191,6 +203,9 @@ class ShmBus(can.BusABC):
         self._load_mark = (time.monotonic_ns(), self._u64[W_BUS_BUSY_NS])
         # frames published before we attached are not ours to see (a node joining a running bus)
         self._next_seq = self._u64[W_WRITE_SEQ] + 1
+        if self._ring is not None:
+            self._ring.next_seq = self._next_seq
+            self._ring.configure(Message, name, self.receive_own_messages, bool(self._bitrate))
         self._last_frame_s = time.monotonic()
         super().__init__(channel=name, can_filters=can_filters, **kwargs)
 
@@ -215,37 +230,20 @@ class ShmBus(can.BusABC):
         flags = ((F_EXT if ext else 0) | (F_RTR if msg.is_remote_frame else 0)
                  | (F_ERR if msg.is_error_frame else 0) | (F_FD if fd_frame else 0)
                  | (F_BRS if msg.bitrate_switch else 0) | (F_ESI if msg.error_state_indicator else 0))
-        u64 = self._u64
-        fd = self._lock_fd
         wire_ns = 0
         if self._bitrate:
             wire_ns = 0 if msg.is_error_frame else wire_time_ns(
                 length, ext, fd_frame, msg.bitrate_switch, msg.is_remote_frame, self._bitrate,
                 self._data_bitrate)
             self._wait_for_tx_queue(timeout)
-        with self._send_lock:
-            _flock(fd, _LOCK_EX)  # the writers' lock: see hil.can.shm_segment
-            try:
-                k = u64[W_WRITE_SEQ] + 1
-                off = self._slots_off + ((k - 1) % self._n) * SLOT_BYTES
-                u64[off >> 3] = 0  # busy: a reader that copies now sees seq change and drops it
-                stamp = _now_ns()
-                if wire_ns:  # on the wire after every frame before it; stamped when it ends
-                    stamp = max(stamp, u64[W_BUS_FREE_NS]) + wire_ns
-                    u64[W_BUS_FREE_NS] = stamp
-                    u64[W_BUS_BUSY_NS] += wire_ns
-                _pack_body(self._mm, off + 8, stamp, self._node_id, msg.arbitration_id, flags,
-                           msg.dlc & 0xFF, length, data)
-                u64[off >> 3] = k
-                u64[W_WRITE_SEQ] = k
-            finally:
-                _flock(fd, _LOCK_UN)
-        # after the unlock: its locked instructions make our write_seq store visible before we
-        # look at the wait flags (x86-64 TSO), so a reader that raised its flag too late for us
-        # to see finds the new write_seq in FUTEX_WAIT and does not sleep (hil.can.shm_wait)
-        if self._futex_wake is not None and self._mm.find(b"\x01", self._flags_off, self._slots_off) >= 0:
-            self._futex_wake()
-        self.stats.frames_sent += 1
+        ring_send = self._ring_send
+        if ring_send is not None:  # lock-free: claim, stamp, write, publish, wake in one C call
+            k = ring_send(msg.arbitration_id, flags, msg.dlc & 0xFF, data, wire_ns)
+            if k.__class__ is not int or k < 0:  # a full lap behind an older writer (rare)
+                send_held(self, k, msg.arbitration_id, flags, msg.dlc & 0xFF, data)
+            self.stats.frames_sent += 1
+            return
+        send_flock(self, msg, flags, length, wire_ns)
 
     def _wait_for_tx_queue(self, timeout: float | None) -> None:
         """Bit-rate model: wait while the frames already queued occupy the wire > tx_queue_s."""
@@ -282,40 +280,17 @@ class ShmBus(can.BusABC):
 
     def _poll(self) -> Message | None:
         """The next frame for this node, or None when it has seen everything published."""
-        u64 = self._u64
-        n = self._n
+        recv = self._ring_poll
+        if recv is None:
+            return poll_flock(self)
         while True:
-            ws = u64[W_WRITE_SEQ]
-            k = self._next_seq
-            if k > ws:
+            got = recv()  # C: skips own frames, builds the Message (see _shm_ring.c)
+            if got.__class__ is not tuple:
+                if got is not None:
+                    self.stats.frames_received += 1
+                return got
+            if not frame_missing(self, got):  # a status of frame next_seq
                 return None
-            if ws - k >= n:  # the writers lapped us: frames k .. ws-n are gone
-                self._lost(ws - n + 1 - k)
-                k = self._next_seq = ws - n + 1
-            off = self._slots_off + ((k - 1) % n) * SLOT_BYTES
-            seq = off >> 3
-            if u64[seq] != k:  # being overwritten (0) or already overwritten (> k)
-                self._lost(1)
-                self._next_seq = k + 1
-                continue
-            ts, sender, arb, flags, dlc, length, data = _unpack_body(self._mm, off + 8)
-            if u64[seq] != k:  # overwritten while we copied
-                self._lost(1)
-                self._next_seq = k + 1
-                continue
-            if self._bitrate and ts > _now_ns():
-                return None  # still on the wire (bit-rate model): deliver when it ends
-            self._next_seq = k + 1
-            own = sender == self._node_id
-            if own and not self.receive_own_messages:
-                continue
-            self.stats.frames_received += 1
-            return Message(
-                timestamp=ts / 1e9, arbitration_id=arb, is_extended_id=bool(flags & F_EXT),
-                is_remote_frame=bool(flags & F_RTR), is_error_frame=bool(flags & F_ERR),
-                channel=self.channel, dlc=dlc, data=data[:length], is_fd=bool(flags & F_FD),
-                is_rx=not own, bitrate_switch=bool(flags & F_BRS),
-                error_state_indicator=bool(flags & F_ESI), check=False)
 
     def _lost(self, n_frames: int) -> None:
         self.stats.frames_lost_overrun += n_frames
@@ -324,6 +299,27 @@ class ShmBus(can.BusABC):
             LOG.warning("hil_shm channel %s: receiver overrun, %d frame(s) lost (the reader lagged "
                         "more than the ring of %d slots; counted in bus.stats.frames_lost_overrun, "
                         "this warning is given once)", self.channel, n_frames, self._n)
+
+    def recv(self, timeout: float | None = None) -> Message | None:
+        """python-can's :meth:`can.BusABC.recv` (filters, waiting, ``timeout``), with a shortcut
+        for the common case of the lock-free ring: a frame already waiting that passes the filters
+        is returned at once (the base class's loop, clock reads and log call cost ~1 µs a frame).
+
+        :param timeout: seconds to wait for a frame; None waits for ever.
+        :raises can.CanOperationError: on a bus shut down (or inherited across ``fork()``).
+        """
+        if self._ring_poll is not None and not self._is_shutdown:
+            try:
+                msg = self._poll()
+            except (ValueError, TypeError) as err:  # released by shutdown() in another thread
+                raise self._closed_error() from err
+            if msg is not None and (self._filters is None or self._matches_filters(msg)):
+                if self._futex is None:
+                    self._last_frame_s = time.monotonic()
+                if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+                    _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+                return msg
+        return super().recv(timeout)
 
     def _recv_internal(self, timeout: float | None) -> tuple[Message | None, bool]:
         if self._is_shutdown:
@@ -348,7 +344,7 @@ class ShmBus(can.BusABC):
             raise
 
     def _expected_word(self) -> int:
-        return self._u64[W_WRITE_SEQ] & 0xFFFFFFFF  # the futex is write_seq's low 32 bits
+        return self._u64[W_PUBLISHED] & 0xFFFFFFFF  # the futex is published's low 32 bits
 
     def _nap_s(self, now_s: float) -> float:
         idle = now_s - self._last_frame_s > self._idle_after_s

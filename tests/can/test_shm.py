@@ -20,6 +20,9 @@ import pytest
 from hil.can.shm import ShmBus
 from hil.can.shm_segment import W_GENERATION, W_WRITE_SEQ, list_channels, segment_path
 
+#: every test here runs with both kinds of writers (tests/can/conftest.py)
+pytestmark = pytest.mark.usefixtures("writers")
+
 FRAMES = [
     can.Message(arbitration_id=0x123, is_extended_id=False, data=b"\x01\x02\x03"),
     can.Message(arbitration_id=0x7FF, is_extended_id=False, data=bytes(8)),
@@ -158,7 +161,8 @@ def test_a_segment_left_by_a_dead_process_is_reinitialised(channel: str) -> None
     assert channel not in list_channels()
 
 
-def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.CaptureFixture[str],
+                                                  writers: str) -> None:
     from hil.can.shm_tool import inspect_channel, main
 
     code = ("import os, can\n"
@@ -172,7 +176,7 @@ def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.C
         out = capsys.readouterr().out
         assert f"{channel}-live" in out
         assert any(ln.startswith(channel + " ") and "nodes 0/1 live, 32 slots, 1 frames" in ln
-                   for ln in out.splitlines())
+                   and f"{writers} writers" in ln for ln in out.splitlines())
         info = inspect_channel(channel, clean=True)
     assert info["removed"] is True and info["live_nodes"] == 0 and info["registered_nodes"] == 1
     assert not segment_path(channel).exists()
@@ -180,7 +184,7 @@ def test_shm_tool_lists_and_removes_dead_segments(channel: str, capsys: pytest.C
 
 def test_joining_a_live_segment_with_another_ring_size_is_refused(channel: str) -> None:
     with ShmBus(channel, ring_size=16), ShmBus(channel) as joined:
-        assert joined.channel_info.endswith("16 slots, node 2)")
+        assert "16 slots, node 2, " in joined.channel_info
         with pytest.raises(can.CanInitializationError) as err:
             ShmBus(channel, ring_size=32)
     assert str(err.value) == (f"hil_shm channel {channel}: ring_size 32 asked for, but the live "
