@@ -24,6 +24,7 @@ import can
 import numpy as np
 
 from hil.can.layout_kernel import N_COLS
+from hil.can.scaled import PagedCodec
 from hil.ecu import layout as elay
 from hil.ecu.node import EcuNode
 from hil.io import sensor_kernel as sk
@@ -62,6 +63,12 @@ def unsupported(dp: DataPath, node: EcuNode) -> str | None:
         return "fused lockstep disabled"
     if dp.has_actuator_inputs:
         return "the scenario drives actuators directly"
+    if dp.needs_python_path:
+        return "faults or E2E configured"
+    if node.ecu.diagnosis is not None or dp.dtc_columns:
+        return "the ECU's diagnosis (ecu.diagnosis.enabled, the ECU_Diag frame)"
+    if node.ego_quantity != "ego_v":
+        return f"a wideband EGO ({node.ego_quantity})"
     codec = dp.codec
     if len(codec.command_frames) != 1:
         return "not exactly one command frame"
@@ -76,8 +83,8 @@ def unsupported(dp: DataPath, node: EcuNode) -> str | None:
         return f"command frame {rx.name}: not Intel integer signals"
     if node._command.length > 8 or _scaled_rows(node._cmd_packer) is None:
         return "the ECU's command encoder: not Intel integer signals"
-    for layout, dec in node._sensor_frames:
-        if _scaled_rows(dec) is None:
+    for layout, dec, _first in node._sensor_frames:
+        if isinstance(dec, PagedCodec) or _scaled_rows(dec) is None:
             return f"sensor frame {layout.name}: not Intel integer signals"
     if node._cmd_base >= 1 << 64:
         return "command frame base payload"
