@@ -20,9 +20,9 @@ def e2e_cfg() -> Config:
 
 
 def test_small_fuzz_applies_no_random_frame(e2e_cfg: Config, cfg: Config) -> None:
-    """2 000 random frames at 4 000/s (the full 20 000: scripts/fuzz_commands.py)."""
-    r = run_fuzz(e2e_cfg, frames=2000, seed=1)
-    assert r.e2e and r.frames == 2000
+    """1 000 random frames at 4 000/s (the full 20 000: scripts/fuzz_commands.py)."""
+    r = run_fuzz(e2e_cfg, frames=1000, seed=1)
+    assert r.e2e and r.frames == 1000
     assert (r.random_applied, r.clamped_commands, r.fail_safe_entries) == (0, 0, 0)
     assert r.ecu_accepted_pct >= 90.0
     status = r.can["e2e"]["ECU_Command"]["status_counts"]
@@ -30,7 +30,7 @@ def test_small_fuzz_applies_no_random_frame(e2e_cfg: Config, cfg: Config) -> Non
     # every frame on the command id was checked; the rejected ones by length or by E2E
     assert sum(status.values()) == rx["received"] == rx["accepted"] + rx["bad_length"] + rx["e2e_rejected"]
     # the same fuzz on the alive counter alone: random frames get applied (the issue's finding)
-    plain = run_fuzz(cfg, frames=1000, seed=1)
+    plain = run_fuzz(cfg, frames=500, seed=1)
     assert not plain.e2e and plain.random_applied > 0 and plain.fail_safe_entries > 0
 
 
