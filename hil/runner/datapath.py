@@ -222,14 +222,7 @@ class DataPath:
         faults.now_ns = ns_of(t_s)
         if self._fault_bus is not None:
             self._fault_bus.poll()
-        for e in faults.events(t_s):
-            verb = "started" if e.event == "fault_started" else "ended"
-            self.events.append({
-                "t_s": e.t_s, "step": self.step_index, "kind": e.event,
-                "text": f"fault {verb} at t = {e.t_s:.4f} s: {e.kind} on {e.target} "
-                        f"(faults[{e.index}])",
-                "target": e.target, "fault": e.kind, "index": e.index,
-            })
+        self.events.extend(faults.event_records(t_s, self.step_index))
 
     @property
     def receiver(self) -> CommandReceiver:

@@ -178,6 +178,14 @@ class RunFaults:
         out.sort(key=lambda e: (e.t_s, e.event != "fault_ended", e.index))
         return out
 
+    def event_records(self, t_s: float, step: int) -> list[dict[str, Any]]:
+        """:meth:`events` as the run's event records (``fault_started`` / ``fault_ended``)."""
+        return [{"t_s": e.t_s, "step": step, "kind": e.event,
+                 "text": f"fault {'started' if e.event == 'fault_started' else 'ended'} at "
+                         f"t = {e.t_s:.4f} s: {e.kind} on {e.target} (faults[{e.index}])",
+                 "target": e.target, "fault": e.kind, "index": e.index}
+                for e in self.events(t_s)]
+
     def columns(self) -> tuple[str, ...]:
         """The log columns: ``fault_active``, one per sensor/actuator target, one per faulted frame."""
         frames = dict.fromkeys(f.target for f in self.can_faults)
