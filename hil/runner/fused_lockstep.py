@@ -65,7 +65,7 @@ def unsupported(dp: DataPath, node: EcuNode) -> str | None:
         return "the scenario drives actuators directly"
     if dp.needs_python_path:
         return "faults or E2E configured"
-    if node.ecu.diagnosis is not None or dp.dtc_columns:
+    if node.ecu.diagnosis is not None:
         return "the ECU's diagnosis (ecu.diagnosis.enabled, the ECU_Diag frame)"
     if node.ego_quantity != "ego_v":
         return f"a wideband EGO ({node.ego_quantity})"
@@ -163,10 +163,9 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
     # ---- the HIL's transmit side
     tables, table_rows = _rows([f.table for f in frames], N_COLS, np.int64)
     meas_mask = np.zeros((n_tx, sk.N_M), dtype=np.int64)
-    for i, pairs in enumerate(dp.output._frame_meas):
-        for slot, m in pairs:
-            assert slot == m  # meas column = measured index (hil.io.sensor_output)
-            meas_mask[i, m] = 1
+    for i, pages in enumerate(dp.output._frame_meas):
+        for m in pages[0]:  # a plain frame has one page (a multiplexed one: the Python path)
+            meas_mask[i, m] = 1  # meas column = measured index (hil.io.sensor_output)
     if tr._next_due_ns is None:
         tr.start(dp.step_index * dp.dt_ns)
     assert tr._next_due_ns is not None

@@ -31,6 +31,7 @@ from numba import njit
 
 from hil.can.layout_kernel import pack
 from hil.ecu.kernel import ecu_step
+from hil.ecu.layout import I_ENGINE1_AGE_S, I_ENGINE2_AGE_S
 from hil.ecu.tables import lookup1d
 from hil.engine.kernel import X_TIME_S
 from hil.engine.layout import (
@@ -203,8 +204,8 @@ def _ecu_step(k: int, t_s: float, ecu: EcuArrays, ls: np.ndarray, log: LogArrays
             ecu.arrival_s[a] = t_s
             ecu.arrived[a] = 0
     latest = ecu.latest
-    latest[10] = _age(t_s, ecu.arrival_s, ecu.fast)  # I_ENGINE1_AGE_S
-    latest[11] = _age(t_s, ecu.arrival_s, ecu.slow)  # I_ENGINE2_AGE_S
+    latest[I_ENGINE1_AGE_S] = _age(t_s, ecu.arrival_s, ecu.fast)
+    latest[I_ENGINE2_AGE_S] = _age(t_s, ecu.arrival_s, ecu.slow)
     ecu_step(ecu.state, ecu.cal, ecu.tables, ecu.offsets, latest, ecu.out, t_s)
     values = ecu.values
     for c in range(ecu.cmd_slots.shape[0]):

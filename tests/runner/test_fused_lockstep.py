@@ -1,5 +1,8 @@
 """The fused lockstep loop against the Python data path (the reference): every log column, the
-events, the CAN counts and the bus log byte-identical (issue 12, item 2)."""
+events, the CAN counts and the bus log byte-identical (issue 12, item 2).
+
+The fused loop does not run the ECU's on-board diagnosis (nor the ``ECU_Diag`` frame), so these
+runs switch it off; with it on (the default) a run takes the Python path and says why."""
 
 from __future__ import annotations
 
@@ -7,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.config import Config
+from hil.config import Config, load_config
 from hil.runner import fused_lockstep
 from hil.runner.offline import simulate
 from hil.runner.recorder import SimResult
@@ -29,8 +32,9 @@ def _run(cfg: Config, ecu: str | None, fused: bool, bus_log: Path | None = None,
 
 
 @pytest.fixture(scope="module")
-def pairs(cfg: Config, tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[SimResult, ...]]:
+def pairs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[SimResult, ...]]:
     """(Python path, fused path) per ECU mode; AMS with bus logs."""
+    cfg = load_config(overrides=["ecu.diagnosis.enabled=false"])
     out: dict[str, tuple[SimResult, ...]] = {}
     logs = tmp_path_factory.mktemp("buslogs")
     for ecu in (None, "ams", "speed-density"):
@@ -87,3 +91,9 @@ def test_scenario_actuator_inputs_take_the_python_path(cfg: Config, tmp_path: Pa
                     "  iac_pct: [[0.0, 30.0], [0.01, 40.0]]\n")
     r = simulate(cfg, load_scenario(str(path)), ecu="ams")
     assert r.info["lockstep_path"] == "the scenario drives actuators directly"
+
+
+def test_the_diagnosis_takes_the_python_path(cfg: Config) -> None:
+    r = simulate(cfg, load_scenario("paper_tipin"), ecu="ams", duration_s=0.05)
+    assert r.info["lockstep_path"] == ("the ECU's diagnosis (ecu.diagnosis.enabled, the "
+                                       "ECU_Diag frame)")
