@@ -12,7 +12,19 @@ shift
 date +%s >"$run/guest_started"
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-echo "guest: $(uname -r), $(nproc) CPUs, $(awk '/MemTotal/ {print $2 / 1024 " MB"}' /proc/meminfo)"
+echo "guest: $(uname -r), $(nproc) CPUs, $(awk '/MemTotal/ {print $2 / 1024 " MB"}' /proc/meminfo)," \
+    "$(dmesg | grep -m1 -o 'Hypervisor detected: .*' || echo 'no hypervisor detected (TCG)')"
+# Python's files from the host's read-only disk image (scripts/test-vcan), each mounted over its
+# own path: 9p would make every import a round trip through the emulator
+if [ -f "$run/image_mounts" ]; then
+    modprobe virtio_blk && modprobe ext4 && mkdir -p /run/hil-image &&
+        mount -o ro /dev/vda /run/hil-image || { echo "guest: cannot mount the image" >&2
+                                               echo 1 >"$run/pytest_rc"; exit 1; }
+    while read -r dir; do
+        mount --bind "/run/hil-image$dir" "$dir" || { echo 1 >"$run/pytest_rc"; exit 1; }
+    done <"$run/image_mounts"
+    echo "guest: image mounted over $(tr '\n' ' ' <"$run/image_mounts")"
+fi
 setup() {
     modprobe vcan && modprobe can_raw &&
     ip link add vcan0 type vcan && ip link set vcan0 mtu 16 && ip link set up vcan0 &&
