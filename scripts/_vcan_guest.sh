@@ -36,6 +36,10 @@ if ! setup; then
     exit 1
 fi
 ip -brief link show type vcan
+# a reader process (can.logger, candump) on the emulated CPU falls behind the target's catch-up
+# bursts; with the default receive queue (212992 bytes) the kernel dropped two thirds of the
+# target's frames at such a reader: give every socket a queue of 32 MiB
+sysctl -q -w net.core.rmem_default=33554432 net.core.rmem_max=33554432
 export NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR="${run%/run}/numba_cache" PYTHONDONTWRITEBYTECODE=1
 # temporary files on a tmpfs of the guest's own: 9p cannot truncate an unlinked open file, which
 # pytest's output capture does
