@@ -12,7 +12,19 @@ shift
 date +%s >"$run/guest_started"
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-echo "guest: $(uname -r), $(nproc) CPUs, $(awk '/MemTotal/ {print $2 / 1024 " MB"}' /proc/meminfo)"
+echo "guest: $(uname -r), $(nproc) CPUs, $(awk '/MemTotal/ {print $2 / 1024 " MB"}' /proc/meminfo)," \
+    "$(dmesg | grep -m1 -o 'Hypervisor detected: .*' || echo 'no hypervisor detected (TCG)')"
+# Python's files from the host's read-only disk image (scripts/test-vcan), each mounted over its
+# own path: 9p would make every import a round trip through the emulator
+if [ -f "$run/image_mounts" ]; then
+    modprobe virtio_blk && modprobe ext4 && mkdir -p /run/hil-image &&
+        mount -o ro /dev/vda /run/hil-image || { echo "guest: cannot mount the image" >&2
+                                               echo 1 >"$run/pytest_rc"; exit 1; }
+    while read -r dir; do
+        mount --bind "/run/hil-image$dir" "$dir" || { echo 1 >"$run/pytest_rc"; exit 1; }
+    done <"$run/image_mounts"
+    echo "guest: image mounted over $(tr '\n' ' ' <"$run/image_mounts")"
+fi
 setup() {
     modprobe vcan && modprobe can_raw &&
     ip link add vcan0 type vcan && ip link set vcan0 mtu 16 && ip link set up vcan0 &&
@@ -24,6 +36,10 @@ if ! setup; then
     exit 1
 fi
 ip -brief link show type vcan
+# a reader process (can.logger, candump) on the emulated CPU falls behind the target's catch-up
+# bursts; with the default receive queue (212992 bytes) the kernel dropped two thirds of the
+# target's frames at such a reader: give every socket a queue of 32 MiB
+sysctl -q -w net.core.rmem_default=33554432 net.core.rmem_max=33554432
 export NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR="${run%/run}/numba_cache" PYTHONDONTWRITEBYTECODE=1
 # temporary files on a tmpfs of the guest's own: 9p cannot truncate an unlinked open file, which
 # pytest's output capture does
