@@ -278,3 +278,22 @@ def test_vacuum_leak_step_ends_with_its_window(runs: dict[str, Run]) -> None:
     # an orifice at a near-constant MAP: the flow of a constant area changes little
     assert late.mean() == pytest.approx(early.mean(), rel=0.2), (early.mean(), late.mean())
     assert (leak[t >= w.until_s + 0.01] == 0.0).all(), leak[t >= w.until_s + 0.01].max()
+
+
+#: the decoded value a stuck_at inside the range must give the ECU (the log's ``meas_*``
+#: columns; the NTC inputs have none): MAP 10 + 95 (2.5 - 0.25) / 4.5, MAF 250 ((2.5 - 1) / 4)^2,
+#: TPS 90 (1.5 - 0.5) / 4, EGO the voltage itself; within one 8-bit code (10-bit for TPS)
+DECODED = [("map", "meas_map_kpa", 57.5, 0.4), ("maf", "meas_maf_g_s", 35.16, 0.6),
+           ("tps", "meas_tps_deg", 22.5, 0.1), ("ego", "meas_ego_v", 0.45, 0.02)]
+
+
+@pytest.mark.parametrize(("sensor", "column", "value", "tol"), DECODED,
+                         ids=[d[0] for d in DECODED])
+def test_stuck_at_in_range_reaches_the_ecu(runs: dict[str, Run], sensor: str, column: str,
+                                           value: float, tol: float) -> None:
+    """The in-range faults set nothing because they stay in range, not because they never reach
+    the ECU: the decoded input holds the stuck value through the window."""
+    r, w = runs[sensor].result, runs[sensor].windows[(f"sensors.{sensor}", "stuck_at_in")]
+    t = r["time_s"]
+    seen = r[column][(t >= w.at_s + 0.02) & (t < w.until_s)]
+    assert abs(seen - value).max() <= tol, (seen.min(), seen.max())
