@@ -151,7 +151,8 @@ ACTUATOR_CASES: list[tuple[str, Case]] = [
     ("actuators.injector", Case("flow_error", {"kind": "flow_error", "fraction": 0.1})),
     ("actuators.egr", Case("stuck", {"kind": "stuck", "value_pct": 30.0})),  # from 0 %
     ("actuators.iac", Case("stuck", {"kind": "stuck", "value_pct": 20.0})),  # from 32.5 %
-    # last: see test_vacuum_leak_step_ends_with_its_window
+    # 1e-5 m^2 choked at ~101 kPa is ~2.4 g/s, 8 % unmetered air: A/F ~16 untrimmed. Last in
+    # the run: see test_vacuum_leak_step_ends_with_its_window
     ("engine.vacuum_leak", Case("step", {"kind": "step", "area_m2": 1e-5})),
 ]
 
@@ -252,22 +253,22 @@ def test_sensor_fault_kind_reaction(runs: dict[str, Run], sensor: str, kind: str
     _check(runs[sensor], f"sensors.{sensor}", kind)
 
 
-ACTUATOR_IDS = [(t, c.kind) for t, c in ACTUATOR_CASES]
-
-
-@pytest.mark.parametrize(("target", "kind"), ACTUATOR_IDS,
-                         ids=[f"{t.split('.')[1]}-{k}" for t, k in ACTUATOR_IDS])
-def test_actuator_fault_reaction(runs: dict[str, Run], target: str, kind: str) -> None:
-    if target == "engine.vacuum_leak":
-        pytest.xfail("the leak step compounds and outlives its window "
-                     "(test_vacuum_leak_step_ends_with_its_window)")
-    _check(runs["actuators"], target, kind)
-
-
-@pytest.mark.xfail(strict=True, reason=(
+#: a HIL fault (hil/io/command_input.py), not the ECU's: strict, so the fix must remove it
+LEAK_BUG = pytest.mark.xfail(strict=True, reason=(
     "CommandInput.compose snapshots u[FAULT_U_SLOTS] after writers 1-3, but no writer rewrites "
     "U_LEAK_AREA_M2 on an ECU command, so the snapshot keeps the previous service's leak: the "
     "step is added again at every command (every 5 ms) and stays after the window"))
+
+
+@pytest.mark.parametrize(("target", "kind"), [
+    pytest.param(t, c.kind, id=f"{t.split('.')[1]}-{c.kind}",
+                 marks=[LEAK_BUG] if t == "engine.vacuum_leak" else [])
+    for t, c in ACTUATOR_CASES])
+def test_actuator_fault_reaction(runs: dict[str, Run], target: str, kind: str) -> None:
+    _check(runs["actuators"], target, kind)
+
+
+@LEAK_BUG
 def test_vacuum_leak_step_ends_with_its_window(runs: dict[str, Run]) -> None:
     """A leak step is one constant extra area on its window (docs/faults.md: 'a leak step is
     added once; the healthy values return at the first service after the window')."""
