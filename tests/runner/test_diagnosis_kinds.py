@@ -18,7 +18,7 @@ clean. A module-scoped fixture runs them once (~3 s); each (target, kind) is its
 judging its window of the log.
 
 Bounds: the engine must not stall; the speed stays above 2000 rpm (the operating point is
-~2490 rpm; the in-range faults moved it by < 60 rpm in the runs that set these bounds) and the
+~2490 rpm; the in-range faults moved it by < 80 rpm in the runs that set these bounds) and the
 port A/F inside 12-17 (burnable, and what test_diagnosis_lockstep.py asks of limp home), except
 where a case says why not (a MAF error fuels the ``ams`` ECU wrongly until P0101 or nothing
 catches it: the EGO trim is off in the shipped calibration, ``ecu.ego.enabled: false``).
