@@ -162,6 +162,11 @@ class CommandInput:
             loop does at every step (for the initial state, before any step has run).
         """
         u, act = self.u, self.actuators
+        if self.faults is not None:
+            # undo the last fault application first: a slot no writer below rewrites (the
+            # vacuum leak, a disturbance) would otherwise carry the fault into the snapshot and
+            # compound at every service
+            u[FAULT_U_SLOTS] = self._composed
         if source is None:
             act.apply_open_loop(u)
         elif isinstance(source, Commands):

@@ -283,7 +283,9 @@ def test_flood_drained_in_bounds(
         assert waited > 0
     # every flood frame was read and counted (the backlog clears in ~0.16 s)
     assert report["can"]["rx"]["unknown"]["unknown_id"] == N_FLOOD
-    assert n.sum() + waited == N_FLOOD + report["can"]["rx"]["ECU_Command"]["received"]
+    # every frame drained is the flood or a frame of the ECU's (its commands and ECU_Diag)
+    ecu_frames = sum(int(v["received"]) for k, v in report["can"]["rx"].items() if k != "unknown")
+    assert n.sum() + waited == N_FLOOD + ecu_frames
     # the loop kept its period: one drain per executed tick (by default: per tick that sent
     # nothing), overruns bounded (generous)
     ticks = report["run"]["ticks_executed"]

@@ -219,7 +219,9 @@ def test_bus_log_holds_the_commands_read_while_waiting(tipin_run_on_frames: dict
     commands = [m for m in frames if m.arbitration_id == 0x200]
     engine1 = [m for m in frames if m.arbitration_id == 0x100]
     rx = report["can"]["rx"]["ECU_Command"]
-    assert 0 < report["can"]["rx_read_while_waiting"] <= rx["received"]
+    # frames read in the wait: the ECU's commands and its ECU_Diag frames
+    ecu_frames = sum(int(v["received"]) for k, v in report["can"]["rx"].items() if k != "unknown")
+    assert 0 < report["can"]["rx_read_while_waiting"] <= ecu_frames
     assert len(commands) == rx["received"]
     assert all(m.is_rx for m in commands) and not any(m.is_rx for m in engine1)
     assert len(engine1) == report["can"]["tx"]["HIL_Engine1"]["sent"]

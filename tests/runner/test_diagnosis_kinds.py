@@ -253,22 +253,13 @@ def test_sensor_fault_kind_reaction(runs: dict[str, Run], sensor: str, kind: str
     _check(runs[sensor], f"sensors.{sensor}", kind)
 
 
-#: a HIL fault (hil/io/command_input.py), not the ECU's: strict, so the fix must remove it
-LEAK_BUG = pytest.mark.xfail(strict=True, reason=(
-    "CommandInput.compose snapshots u[FAULT_U_SLOTS] after writers 1-3, but no writer rewrites "
-    "U_LEAK_AREA_M2 on an ECU command, so the snapshot keeps the previous service's leak: the "
-    "step is added again at every command (every 5 ms) and stays after the window"))
-
-
 @pytest.mark.parametrize(("target", "kind"), [
-    pytest.param(t, c.kind, id=f"{t.split('.')[1]}-{c.kind}",
-                 marks=[LEAK_BUG] if t == "engine.vacuum_leak" else [])
+    pytest.param(t, c.kind, id=f"{t.split('.')[1]}-{c.kind}")
     for t, c in ACTUATOR_CASES])
 def test_actuator_fault_reaction(runs: dict[str, Run], target: str, kind: str) -> None:
     _check(runs["actuators"], target, kind)
 
 
-@LEAK_BUG
 def test_vacuum_leak_step_ends_with_its_window(runs: dict[str, Run]) -> None:
     """A leak step is one constant extra area on its window (docs/faults.md: 'a leak step is
     added once; the healthy values return at the first service after the window')."""
