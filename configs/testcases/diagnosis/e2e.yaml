@@ -5,7 +5,6 @@
 hil_test: 1
 cases:
   - name: e2e_single_bad_counters_dropped
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     # one repeated alive counter in each 0.1 s from 1.0 s to 2.0 s (counter_repeat: the window's

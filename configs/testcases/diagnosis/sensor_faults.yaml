@@ -19,7 +19,6 @@ cases:
       - {dtc: P0107, present: true, within_s: 0.5, after_s: 1.5}
       - {dtc: P0108, absent: true}
   - name: dtc_map_high
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     faults: [{at_s: 1.5, target: sensors.map, kind: short_to_supply}]
@@ -27,7 +26,6 @@ cases:
       - {dtc: P0108, present: true, within_s: 0.5, after_s: 1.5}
       - {dtc: P0107, absent: true}
   - name: dtc_maf_low
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     faults: [{at_s: 1.5, target: sensors.maf, kind: short_to_ground}]
@@ -36,14 +34,12 @@ cases:
       # with the MAF failed an AMS ECU falls back to speed-density fuelling: no stall
       - {event: engine_stalled, absent: true}
   - name: dtc_tps_high
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     faults: [{at_s: 1.5, target: sensors.tps, kind: short_to_supply}]
     expect:
       - {dtc: P0123, present: true, within_s: 0.5, after_s: 1.5}
   - name: dtc_coolant_low
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     faults: [{at_s: 1.5, target: sensors.coolant, kind: short_to_ground}]
@@ -51,7 +47,6 @@ cases:
       - {dtc: P0117, present: true, within_s: 0.5, after_s: 1.5}
       # shorted NTC: reads 215 degC (hot); the ECU uses 90 degC instead
   - name: dtc_manifold_temp_high
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     faults: [{at_s: 1.5, target: sensors.manifold_air, kind: open_circuit}]
@@ -59,7 +54,6 @@ cases:
       - {dtc: P0113, present: true, within_s: 0.5, after_s: 1.5}
       # open NTC: reads -40 degC (cold)
   - name: dtc_ego_low
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     set: {ecu.ego.enabled: true}
@@ -72,7 +66,6 @@ cases:
       - {dtc: P0131, present: true, within_s: 0.5, after_s: 1.5}
       - {event: engine_stalled, absent: true}
   - name: dtc_speed_sensor_lost
-    clock: lockstep   # in real time dtc_map_low stands for these (suite time)
     scenario: part_load
     duration_s: 3.0
     faults: [{at_s: 1.5, target: sensors.speed, kind: lost}]
