@@ -115,6 +115,17 @@ def run_parallel(
     return results  # type: ignore[return-value]
 
 
+#: tasks per worker when no batch size is given: small batches keep the tail short (the last
+#: worker to finish idles the others for at most one batch), while a task's own cost (~1 ms of
+#: scheduling and pickling) stays far below a batch of sweep cases (0.2-0.3 s each)
+TASKS_PER_WORKER = 16
+
+#: Dask configuration of our LocalCluster's workers (the nannies hand it to each worker process,
+#: over the parent's): the statistical profiler samples every worker thread's stack every 10 ms
+#: for a dashboard we do not start; off, it costs no CPU
+_LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
 def _dask_client(workers: int, scheduler: str | None, env: dict[str, str] | None) -> tuple[Any, Any]:
     """``(client, cluster or None)``: a client of ``scheduler``, or of a new LocalCluster."""
     try:
@@ -127,8 +138,12 @@ def _dask_client(workers: int, scheduler: str | None, env: dict[str, str] | None
     import logging
 
     # env: the nannies start each worker process with these variables (e.g. NUMBA_CACHE_DIR)
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR, env=dict(env or {}))
+    import dask.config
+
+    with dask.config.set(_LOCAL_WORKER_CONFIG):  # the nannies copy the configuration they start in
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               env=dict(env or {}))
     return Client(cluster), cluster
 
 
@@ -167,7 +182,8 @@ def run_dask(
     :param scheduler: the address of a running scheduler (``dask scheduler``); its workers must
         have the same hil installed.
     :param warm_up: called once here before any worker starts.
-    :param batch_size: items per task (default: enough for about four tasks per worker).
+    :param batch_size: items per task (default: enough for about :data:`TASKS_PER_WORKER` tasks
+        per worker).
     :param env: environment of the LocalCluster's worker processes (added to this one's).
     :param on_client: called with the client after the last result, before it closes
         (e.g. ``client.run(...)`` to collect per-worker figures).
@@ -184,7 +200,7 @@ def run_dask(
     bar = _progress(n, desc, progress)
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
-        size = batch_size or max(1, -(-n // (4 * n_workers)))
+        size = batch_size or max(1, -(-n // (TASKS_PER_WORKER * n_workers)))
         starts = list(range(0, n, size))
         futures = {client.submit(_run_items, fn, list(items[i:i + size]), pure=False): i for i in starts}
         from distributed import as_completed as dask_completed

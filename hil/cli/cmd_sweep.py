@@ -25,7 +25,7 @@ def register(sub: Any) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786, instead of a LocalCluster")
     p.add_argument("--batch", type=int, default=None, metavar="N",
-                   help="cases per Dask task (default: about four tasks per worker)")
+                   help="cases per Dask task (default: about 16 tasks per worker)")
     p.add_argument("--logs", metavar="DIR", default=None,
                    help="also keep every case's signal log there (case_NNNN.csv, as hil sim writes it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no summary")

@@ -21,3 +21,14 @@ def test_dask_backend_order_errors_batches() -> None:
 def test_unknown_backend() -> None:
     with pytest.raises(ValueError, match="parallel back end 'mpi' unknown; expected process or dask"):
         run_parallel(abs, [1], on_error=lambda i, e: None, backend="mpi")
+
+
+def test_local_cluster_workers_run_without_the_profiler() -> None:
+    pytest.importorskip("distributed", reason="dask distributed is in the test extra")
+    import dask.config
+
+    # dask.config.get is importable on any worker: it reads the worker's own configuration
+    out = run_parallel(dask.config.get, ["distributed.worker.profile.enabled"],
+                       on_error=lambda item, err: repr(err), workers=1, backend="dask",
+                       progress=False)
+    assert out == [False]
