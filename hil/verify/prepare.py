@@ -63,6 +63,19 @@ def scenario_tree(case: TestCase) -> tuple[dict[str, Any], str, Path]:
     return tree, str(file), file.parent
 
 
+def with_absolute_files(tree: dict[str, Any], base: Path) -> dict[str, Any]:
+    """``tree`` with every relative ``csv:`` file of its inputs made absolute against ``base``,
+    so the tree can be written to another folder (a real-time case's copy) and still load."""
+    inputs = tree.get("inputs")
+    if isinstance(inputs, dict):
+        for spec in inputs.values():
+            if isinstance(spec, dict) and isinstance(spec.get("csv"), str):
+                path = Path(spec["csv"])
+                if not path.is_absolute():
+                    spec["csv"] = str((base / path).resolve())
+    return tree
+
+
 def case_scenario(case: TestCase) -> Scenario:
     """The validated scenario, the case's faults in its ``faults:`` list.
 

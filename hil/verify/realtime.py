@@ -46,6 +46,7 @@ from hil.verify.prepare import (
     case_dir,
     case_scenario,
     scenario_tree,
+    with_absolute_files,
 )
 from hil.verify.result import CaseResult
 from hil.verify.spec import TestCase
@@ -220,7 +221,8 @@ def run_realtime_case(case: TestCase, settings: Settings, opts: RealtimeOptions)
                        "external ECU cannot be silenced from here")
         return res
     out = case_dir(case, settings)
-    tree, _, _ = scenario_tree(case)
+    tree, _, base = scenario_tree(case)
+    with_absolute_files(tree, base)  # the copy below lives in the case's folder
     if case.faults:
         tree["faults"] = [*tree.get("faults", []), *case.faults]
     scenario_file = out / "scenario.yaml"

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
 from hil.errors import ConfigError
 from hil.verify.spec import collect_files, load_case_file
@@ -130,3 +131,20 @@ def test_shipped_suite_is_valid() -> None:
     assert len([c for c in cases if not c.excluded]) >= 12
     assert not [c.name for c in cases if c.excluded]  # the diagnosis cases run since it exists
     assert {"dtc"} <= {e.kind for c in cases for e in c.expectations}
+
+
+def test_scenario_copy_keeps_its_csv_files(tmp_path: Path) -> None:
+    """A real-time case writes its scenario into the case folder: CSV inputs must still load."""
+    from hil.scenario import load_scenario
+    from hil.verify.prepare import with_absolute_files
+
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "trace.csv").write_text("time_s,throttle_deg\n0,5\n1,20\n")
+    tree = {"duration_s": 1.0, "inputs": {"throttle_deg": {
+        "csv": "trace.csv", "time_column": "time_s", "value_column": "throttle_deg"}}}
+    copy = tmp_path / "case" / "scenario.yaml"
+    copy.parent.mkdir()
+    copy.write_text(yaml.safe_dump(with_absolute_files(tree, src)))
+    assert tree["inputs"]["throttle_deg"]["csv"] == str(src / "trace.csv")
+    assert load_scenario(str(copy)).duration_s == 1.0
