@@ -91,6 +91,11 @@ class DiagReceiver:
                 self._pending.append((now_ns, code, on))
             row[i] = 1.0 if on else 0.0
 
+    @property
+    def has_transitions(self) -> bool:
+        """True when :meth:`take_transitions` has something (the row changed since the last call)."""
+        return bool(self._pending)
+
     def take_transitions(self) -> list[tuple[int, str, bool]]:
         """The ``(now_ns, code, set)`` changes since the last call, in arrival order."""
         out, self._pending = self._pending, []

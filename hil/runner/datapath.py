@@ -122,6 +122,7 @@ class DataPath:
         #: has a diagnosis frame (ECU_Diag) only
         self.dtc_columns = DTC_COLUMNS if with_ecu and self.codec.map.diag_frame else ()
         self.extra = np.full(N_EXTRA + len(self.dtc_columns), np.nan)
+        self._dtc_synced = False  # the DTC part of extra holds the receiver's row
         self._fault_entries = (*scenario.faults, *faults)
         self._seed = seed
         self.commands = CommandInput(
@@ -297,10 +298,12 @@ class DataPath:
             self._fault_step(k * self.dt_s)
         self.commands.service(bus, now_ns, k * self.dt_s, k, drain=drain, rx_budget_ns=rx_budget_ns)
         diag = self.commands.receiver.diag
-        if diag is not None and self.dtc_columns:
+        # the row changes only with a transition: copy it then and once at the start, not per tick
+        if diag is not None and self.dtc_columns and (diag.has_transitions or not self._dtc_synced):
             for _, code, on in diag.take_transitions():  # stamped on the run's clock
                 self.events.append(DiagReceiver.event(k * self.dt_s, k, code, on))
             self.extra[N_EXTRA:] = diag.row
+            self._dtc_synced = True
 
     def advance(self, n_steps: int, snap_step: int = -1) -> int:
         """Run ``n_steps`` model steps (scenario, plant, sensor dynamics, record) in one njit call.
