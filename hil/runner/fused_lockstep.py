@@ -12,8 +12,11 @@ reference: ``tests/runner/test_fused_lockstep.py`` compares every log column of 
 The fast path covers the shipped contract and any DBC like it: classic-CAN frames of Intel
 integer signals (up to 63 bits) for what the ECU decodes and encodes, one command frame, every
 HIL frame with a period, and no scenario actuator inputs (writer 3 of
-:mod:`hil.io.command_input`). Faults, bus faults and E2E protection are not wired into the
-offline runner yet; when they are, they add their conditions to :func:`unsupported`.
+:mod:`hil.io.command_input`). It runs the ECU's on-board diagnosis (on by default) and its
+``ECU_Diag`` frame with the target's ``dtc_*`` columns and events
+(:mod:`hil.runner.fused_lockstep_diag`), and a narrowband or wideband EGO alike (the wideband
+lambda is a sensor-kernel signal; the ECU's decoder folds an AFR into lambda). Faults, bus
+faults, E2E protection and multiplexed sensor frames take the Python path.
 """
 
 from __future__ import annotations
@@ -23,15 +26,18 @@ from typing import Any
 import can
 import numpy as np
 
+from hil.can.dtc import DTC_CODES
 from hil.can.layout_kernel import N_COLS
 from hil.can.scaled import PagedCodec
 from hil.ecu import layout as elay
 from hil.ecu.node import EcuNode
 from hil.io import sensor_kernel as sk
 from hil.io.actuators import Commands
+from hil.io.diag_rx import DiagReceiver
 from hil.runner import fused_lockstep_bundles as fb
+from hil.runner import fused_lockstep_diag as fd
 from hil.runner import fused_lockstep_kernel as fk
-from hil.runner.datapath import DataPath
+from hil.runner.datapath import N_EXTRA, DataPath
 from hil.runner.fused import C_ROW, C_STEP, PlantArrays
 
 #: False sends every lockstep run through the Python data path (the reference; for tests)
@@ -65,10 +71,9 @@ def unsupported(dp: DataPath, node: EcuNode) -> str | None:
         return "the scenario drives actuators directly"
     if dp.needs_python_path:
         return "faults or E2E configured"
-    if node.ecu.diagnosis is not None:
-        return "the ECU's diagnosis (ecu.diagnosis.enabled, the ECU_Diag frame)"
-    if node.ego_quantity != "ego_v":
-        return f"a wideband EGO ({node.ego_quantity})"
+    diag = fd.unsupported(node, dp.receiver.diag, dp.io.max_rx_frames_per_tick)
+    if diag is not None:
+        return diag
     codec = dp.codec
     if len(codec.command_frames) != 1:
         return "not exactly one command frame"
@@ -245,18 +250,23 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
     ls[fb.L_TICK_MASK] = codec._tick_mask
     ls[fb.L_RECORD_FRAMES] = int(writer is not None)
     n_ecu = (n_total - dp.step_index) // ecu_every + 2
-    cap = sum(due_cap) + n_ecu if writer is not None else 1
+    dg = fd.diag_arrays(node, dp.receiver.diag, dp.extra[N_EXTRA:N_EXTRA + len(dp.dtc_columns)])
+    sends_diag = int(dg.ist[fd.G_SEND_ON])
+    cap = sum(due_cap) + n_ecu * (1 + sends_diag) if writer is not None else 1
+    # per ECU step: one command-input event, and up to 6 DTC changes (3 codes out, 3 in)
+    n_events = n_ecu * (1 + 6 * sends_diag) + 4
     log = fb.LogArrays(np.zeros(cap, np.int64), np.zeros(cap, np.int64),
-                       np.zeros((cap, 8), np.uint8), np.zeros((2 * n_ecu + 4, 2), np.int64),
+                       np.zeros((cap, 8), np.uint8), np.zeros((n_events, 3), np.int64),
                        np.zeros(1))
     # ---- the loop
     st = dp.engine.st
     plant = PlantArrays(st.x, st.hist, dp._pf, dp._pt, dp._pi, dp.u, dp.y, dp.dt_s)
     c = dp._counters
     c[C_STEP], c[C_ROW] = dp.step_index, dp.rec_row
-    fk.run(plant, dp._sensor, dp._scen, dp._active, dp._record, c, tx, ecu, rx, ls, log)
+    fk.run(plant, dp._sensor, dp._scen, dp._active, dp._record, c, tx, ecu, rx, dg, ls, log)
     dp.step_index, dp.rec_row = c.item(C_STEP), c.item(C_ROW)
     _write_back(dp, node, tx, ecu, rx, ls, log)
+    fd.write_back(node, dp.receiver.diag, dg, dp.dt_s)
     if writer is not None:
         _write_bus_log(dp, node, writer, log, int(ls[fb.L_N_LOG]))
     if ls[fb.L_STOPPED_STATUS]:
@@ -318,7 +328,13 @@ def _write_back(dp: DataPath, node: EcuNode, tx: fb.TxArrays, ecu: fb.EcuArrays,
         node.hil_status.update(node._status.decode(bytes(tx.payload[i, : tx.length[i]])))
     dp.sensors._counts[:] = tx.adc_counts
     dt_s = dp.dt_s
-    for kind, step in log.events[: min(int(ls[fb.L_N_EVENTS]), log.events.shape[0])].tolist():
+    n_events = int(ls[fb.L_N_EVENTS])
+    assert n_events <= log.events.shape[0], "fused lockstep: event capacity"
+    for kind, step, arg in log.events[:n_events].tolist():
+        if kind in (fb.EV_DTC_SET, fb.EV_DTC_CLEARED):
+            dp.events.append(DiagReceiver.event(step * dt_s, step, DTC_CODES[arg],
+                                                kind == fb.EV_DTC_SET))
+            continue
         if kind == fb.EV_ENGINE_STALLED:
             t = float(log.stall_time_s[0])
             dp.engine.stall_time_s = t
@@ -336,10 +352,13 @@ def _write_bus_log(dp: DataPath, node: EcuNode, writer: can.Listener, log: fb.Lo
     frames = dp.codec.tx_frames
     cmd = node._frame
     templates = [(f.message, f.dbc.length) for f in frames]
+    by_index = {fb.LOG_COMMAND: (cmd, node._command.length)}
+    if node._diag is not None:
+        by_index[fb.LOG_DIAG] = (node._diag.msg, len(node._diag.msg.data))
     dt_s = dp.dt_s
     for step, index, data in zip(log.step[:n].tolist(), log.frame[:n].tolist(), log.data[:n],
                                  strict=True):
-        tmpl, length = (cmd, node._command.length) if index == fb.LOG_COMMAND else templates[index]
+        tmpl, length = by_index[index] if index < 0 else templates[index]
         writer.on_message_received(can.Message(
             timestamp=step * dt_s, arbitration_id=tmpl.arbitration_id,
             is_extended_id=tmpl.is_extended_id, is_fd=tmpl.is_fd, dlc=tmpl.dlc,

@@ -22,10 +22,14 @@ L_STOPPED_STATUS, L_ECU_QUEUED_IGNORED, L_LAST_ECU_STEP, L_STATUS_SENT = range(2
 N_LS: Final = 32
 #: ``L_HIL_ALIVE_LAST`` / ``L_LAST_VALID_NS`` before any frame (Python's None)
 NONE: Final = -(2**62)
-#: event kinds in ``events[:, 0]`` (``events[:, 1]`` is the step)
-EV_ECU_ONLINE, EV_FAIL_SAFE_ENTERED, EV_FAIL_SAFE_LEFT, EV_ENGINE_STALLED = range(4)
-#: ``log_frame`` of a command frame (other rows: the index into the HIL's tx frames)
+#: event kinds in ``events[:, 0]`` (``events[:, 1]`` is the step, ``events[:, 2]`` the DTC
+#: index into ``hil.can.dtc.DTC_CODES`` of a DTC event)
+(EV_ECU_ONLINE, EV_FAIL_SAFE_ENTERED, EV_FAIL_SAFE_LEFT, EV_ENGINE_STALLED, EV_DTC_SET,
+ EV_DTC_CLEARED) = range(6)
+#: ``log_frame`` of the ECU's command frame and of its ECU_Diag (other rows: the index into the
+#: HIL's tx frames)
 LOG_COMMAND: Final = -1
+LOG_DIAG: Final = -2
 #: ``ecu_kind`` of a tx frame: decoded into the ECU's inputs, the HIL status, ignored
 ECU_DECODE, ECU_STATUS, ECU_IGNORE = range(3)
 #: the number of Commands fields (and the slot of the alive counter in the decoded values)
@@ -111,8 +115,19 @@ class LogArrays(NamedTuple):
     step: np.ndarray  # int64[cap]
     frame: np.ndarray  # int64[cap]: tx frame index or LOG_COMMAND
     data: np.ndarray  # uint8[cap, 8]
-    events: np.ndarray  # int64[cap_ev, 2]
+    events: np.ndarray  # int64[cap_ev, 3]: kind, step, DTC index
     stall_time_s: np.ndarray  # float64[1]
+
+
+@njit(cache=True)
+def add_event(log: LogArrays, ls: np.ndarray, kind: int, step: int, arg: int) -> None:
+    """Append an event (counted beyond the capacity, which the front sizes for the run)."""
+    j = ls[L_N_EVENTS]
+    if j < log.events.shape[0]:
+        log.events[j, 0] = kind
+        log.events[j, 1] = step
+        log.events[j, 2] = arg
+    ls[L_N_EVENTS] = j + 1
 
 
 @njit(cache=True)

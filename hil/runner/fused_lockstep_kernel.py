@@ -11,10 +11,12 @@ log is byte-identical (``tests/runner/test_fused_lockstep.py`` compares every co
    (:func:`hil.can.layout_kernel.pack`) and decoded by the ECU's scaled codec into its latest
    inputs, as the ECU's receive queue would at its next step;
 2. at an ECU step: the arrival times of the frames received, the frame ages, the controller step
-   (:func:`hil.ecu.kernel.ecu_step`), its clamp to the DBC ranges, the alive counter and the
-   command frame's bytes; the HIL decodes those bytes, checks the alive counter, clamps to the
-   actuator limits and writes the plant inputs (injector and IAC tables, the EGR valve code),
-   or the fail-safe values while no valid command is held;
+   (:func:`hil.ecu.kernel.ecu_step`, behind the on-board diagnosis when it is on), its clamp to
+   the DBC ranges, the alive counter and the command frame's bytes, then ``ECU_Diag`` when due
+   (:mod:`hil.runner.fused_lockstep_diag`); the HIL decodes the command, checks the alive
+   counter, clamps to the actuator limits and writes the plant inputs (injector and IAC tables,
+   the EGR valve code), or the fail-safe values while no valid command is held, and then
+   decodes ``ECU_Diag`` into its DTC columns and events;
 3. the plant, sensor and record steps up to the next stop (:func:`hil.runner.fused.advance`).
 
 Every frame (step, which frame, bytes) is kept in preallocated arrays when a bus log is asked
@@ -30,7 +32,6 @@ import numpy as np
 from numba import njit
 
 from hil.can.layout_kernel import pack
-from hil.ecu.kernel import ecu_step
 from hil.ecu.layout import I_ENGINE1_AGE_S, I_ENGINE2_AGE_S
 from hil.ecu.tables import lookup1d
 from hil.engine.kernel import X_TIME_S
@@ -71,7 +72,6 @@ from hil.runner.fused_lockstep_bundles import (
     L_HIL_ALIVE_LAST,
     L_LAST_ECU_STEP,
     L_LAST_VALID_NS,
-    L_N_EVENTS,
     L_N_LOG,
     L_N_TOTAL,
     L_NOISE_ROW,
@@ -95,8 +95,10 @@ from hil.runner.fused_lockstep_bundles import (
     LogArrays,
     RxArrays,
     TxArrays,
+    add_event,
     plan,
 )
+from hil.runner.fused_lockstep_diag import DiagArrays, diag_send, diag_take, ecu_controller_step
 from hil.scenario.sampler import ActiveInputs, ScenarioArrays
 
 
@@ -191,8 +193,10 @@ def _age(t_s: float, arrival_s: np.ndarray, group: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _ecu_step(k: int, t_s: float, ecu: EcuArrays, ls: np.ndarray, log: LogArrays) -> None:
-    """The ECU's drain and step at step ``k``: :meth:`hil.ecu.node.EcuNode.step`."""
+def _ecu_step(k: int, t_s: float, ecu: EcuArrays, dg: DiagArrays, ls: np.ndarray,
+              log: LogArrays) -> None:
+    """The ECU's drain and step at step ``k``: :meth:`hil.ecu.node.EcuNode.step`, then its
+    ``ECU_Diag`` when due (:meth:`~hil.ecu.node.EcuNode.diag_message`)."""
     # the frames in the ECU's queue are counted as it reads them (EcuNode.on_frame)
     ls[L_ECU_RECEIVED] += ls[L_ECU_QUEUED]
     ls[L_ECU_IGNORED] += ls[L_ECU_QUEUED_IGNORED]
@@ -206,7 +210,7 @@ def _ecu_step(k: int, t_s: float, ecu: EcuArrays, ls: np.ndarray, log: LogArrays
     latest = ecu.latest
     latest[I_ENGINE1_AGE_S] = _age(t_s, ecu.arrival_s, ecu.fast)
     latest[I_ENGINE2_AGE_S] = _age(t_s, ecu.arrival_s, ecu.slow)
-    ecu_step(ecu.state, ecu.cal, ecu.tables, ecu.offsets, latest, ecu.out, t_s)
+    ecu_controller_step(ecu.state, ecu.cal, ecu.tables, ecu.offsets, latest, ecu.out, t_s, dg)
     values = ecu.values
     for c in range(ecu.cmd_slots.shape[0]):
         value = ecu.out[ecu.cmd_slots[c, 1]]
@@ -229,15 +233,7 @@ def _ecu_step(k: int, t_s: float, ecu: EcuArrays, ls: np.ndarray, log: LogArrays
         log.frame[j] = LOG_COMMAND
         log.data[j, :ecu.length] = ecu.payload[:ecu.length]
         ls[L_N_LOG] = j + 1
-
-
-@njit(cache=True)
-def _event(log: LogArrays, ls: np.ndarray, kind: int, step: int) -> None:
-    j = ls[L_N_EVENTS]
-    if j < log.events.shape[0]:
-        log.events[j, 0] = kind
-        log.events[j, 1] = step
-    ls[L_N_EVENTS] = j + 1
+    diag_send(k, t_s, dg, ls, log)
 
 
 @njit(cache=True)
@@ -333,7 +329,7 @@ def _service(k: int, u: np.ndarray, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray
             ls[L_FAIL_SAFE] = 1
             ls[L_FS_ENTRIES] += 1
             rx.cmd_columns[5] = 1.0
-            _event(log, ls, EV_FAIL_SAFE_ENTERED, k)
+            add_event(log, ls, EV_FAIL_SAFE_ENTERED, k, 0)
         for j in range(rx.fs_slots.shape[0]):
             u[rx.fs_slots[j]] = rx.fs_values[j]
         ls[L_APPLIED] = 0
@@ -341,7 +337,7 @@ def _service(k: int, u: np.ndarray, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray
     if ls[L_FAIL_SAFE] != 0:
         ls[L_FAIL_SAFE] = 0
         rx.cmd_columns[5] = 0.0
-        _event(log, ls, EV_FAIL_SAFE_LEFT if ls[L_FS_ENTRIES] else EV_ECU_ONLINE, k)
+        add_event(log, ls, EV_FAIL_SAFE_LEFT if ls[L_FS_ENTRIES] else EV_ECU_ONLINE, k, 0)
     if ls[L_APPLIED] != 0:
         return
     _apply_command(u, rx)
@@ -351,7 +347,7 @@ def _service(k: int, u: np.ndarray, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray
 @njit(cache=True)
 def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: ActiveInputs,
         record: RecordArrays, counters: np.ndarray, tx: TxArrays, ecu: EcuArrays, rx: RxArrays,
-        ls: np.ndarray, log: LogArrays) -> int:
+        dg: DiagArrays, ls: np.ndarray, log: LogArrays) -> int:
     """Run the lockstep loop from ``counters[C_STEP]`` to step ``ls[L_N_TOTAL]``.
 
     :returns: the worst plant status; ``STATUS_NONFINITE`` or worse ended the run early (the
@@ -369,8 +365,9 @@ def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: 
             pending = -1
         _send_due(k, False, sensor, tx, ecu, rx, ls, log)
         if k % every == 0:
-            _ecu_step(k, k * dt_s, ecu, ls, log)
+            _ecu_step(k, k * dt_s, ecu, dg, ls, log)
             _service(k, plant.u, ecu, rx, ls, log)
+            diag_take(k, dg, ls, log)  # its events follow the service's (DataPath order)
         stop, pending = plan(k, tx, ls)
         if stop > n_total:
             stop = n_total
@@ -387,7 +384,7 @@ def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: 
         if status == STATUS_STALLED and ls[L_STALLED] == 0:
             ls[L_STALLED] = 1
             log.stall_time_s[0] = plant.x[X_TIME_S]
-            _event(log, ls, EV_ENGINE_STALLED, counters[C_STEP])
+            add_event(log, ls, EV_ENGINE_STALLED, counters[C_STEP], 0)
     if pending >= 0 and counters[C_STEP] >= pending:
         _send_due(pending, True, sensor, tx, ecu, rx, ls, log)
     return worst

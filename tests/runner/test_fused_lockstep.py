@@ -1,13 +1,13 @@
 """The fused lockstep loop against the Python data path (the reference): every log column, the
-events, the CAN counts and the bus log byte-identical (issue 12, item 2).
-
-The fused loop does not run the ECU's on-board diagnosis (nor the ``ECU_Diag`` frame), so these
-runs switch it off; with it on (the default) a run takes the Python path and says why."""
+events, the CAN counts and the bus log byte-identical (issue 12, item 2), for both fuelling
+modes with the ECU's on-board diagnosis on (the default: ``ECU_Diag`` every 100 ms, the
+``dtc_*`` columns) and off. DTCs that set and clear: ``test_fused_lockstep_diag.py``."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil.config import Config, load_config
@@ -31,28 +31,35 @@ def _run(cfg: Config, ecu: str | None, fused: bool, bus_log: Path | None = None,
         fused_lockstep.ENABLED = saved
 
 
+#: the runs compared: ECU mode and whether its diagnosis is on
+MODES = {"plant": (None, True), "ams": ("ams", True), "speed-density": ("speed-density", True),
+         "ams-nodiag": ("ams", False), "speed-density-nodiag": ("speed-density", False)}
+
+
 @pytest.fixture(scope="module")
-def pairs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[SimResult, ...]]:
-    """(Python path, fused path) per ECU mode; AMS with bus logs."""
-    cfg = load_config(overrides=["ecu.diagnosis.enabled=false"])
+def pairs(cfg: Config, tmp_path_factory: pytest.TempPathFactory
+          ) -> dict[str, tuple[SimResult, ...]]:
+    """(Python path, fused path) per mode; AMS (with its diagnosis) with bus logs."""
+    no_diag = load_config(overrides=["ecu.diagnosis.enabled=false"])
     out: dict[str, tuple[SimResult, ...]] = {}
     logs = tmp_path_factory.mktemp("buslogs")
-    for ecu in (None, "ams", "speed-density"):
-        key = ecu or "plant"
-        if ecu == "ams":
-            out[key] = (_run(cfg, ecu, False, logs / "python.asc"),
-                        _run(cfg, ecu, True, logs / "fused.asc"))
+    for key, (ecu, diag) in MODES.items():
+        c = cfg if diag else no_diag
+        if key == "ams":
+            out[key] = (_run(c, ecu, False, logs / "python.asc"),
+                        _run(c, ecu, True, logs / "fused.asc"))
         else:
-            out[key] = (_run(cfg, ecu, False), _run(cfg, ecu, True))
+            out[key] = (_run(c, ecu, False), _run(c, ecu, True))
     return out
 
 
-@pytest.mark.parametrize("mode", ["plant", "ams", "speed-density"])
+@pytest.mark.parametrize("mode", list(MODES))
 def test_every_log_column_is_byte_identical(pairs: dict[str, tuple[SimResult, ...]],
                                             mode: str) -> None:
     slow, fast = pairs[mode]
     assert fast.info["lockstep_path"] == (None if mode == "plant" else "fused")
     assert slow.info["lockstep_path"] == (None if mode == "plant" else "fused lockstep disabled")
+    assert ("dtc_P0107" in fast.columns) == (mode != "plant")  # NaN columns without diagnosis
     assert fast.columns == slow.columns
     assert fast.data.shape == slow.data.shape
     differing = [c for j, c in enumerate(slow.columns)
@@ -71,6 +78,12 @@ def test_the_run_used_the_ecu(pairs: dict[str, tuple[SimResult, ...]]) -> None:
     assert tx["HIL_Engine1"]["sent"] == n_ecu  # 5 ms, from t = 0
     assert tx["HIL_Engine2"]["sent"] == n_ecu // 2  # 10 ms, from t = 2.5 ms
     assert fast.events == ["first valid ECU command at t = 0.0000 s"]
+    # ECU_Diag at t = 0, 0.1, ..., 1.2 s, no code set: the columns 0 from the first frame
+    assert fast.info["can"]["rx"]["ECU_Diag"] == {"received": 13, "accepted": 13,
+                                                  "bad_length": 0}
+    assert fast.info["can"]["dtcs_set"] == {}
+    assert (fast["dtc_P0107"][1:] == 0.0).all()
+    assert np.isnan(pairs["ams-nodiag"][1]["dtc_P0107"]).all()  # no ECU_Diag: never said
 
 
 def test_bus_log_is_the_same(pairs: dict[str, tuple[SimResult, ...]],
@@ -83,6 +96,7 @@ def test_bus_log_is_the_same(pairs: dict[str, tuple[SimResult, ...]],
         s for s in python_lines if not s.startswith("date")]
     n_frames = sum(1 for s in fused_lines if " Rx " in s or " Tx " in s)
     assert n_frames > 500
+    assert sum(1 for s in fused_lines if " 202 " in s) == 13  # ECU_Diag (0x202)
 
 
 def test_scenario_actuator_inputs_take_the_python_path(cfg: Config, tmp_path: Path) -> None:
@@ -93,7 +107,9 @@ def test_scenario_actuator_inputs_take_the_python_path(cfg: Config, tmp_path: Pa
     assert r.info["lockstep_path"] == "the scenario drives actuators directly"
 
 
-def test_the_diagnosis_takes_the_python_path(cfg: Config) -> None:
+def test_one_frame_per_drain_takes_the_python_path() -> None:
+    # the command and ECU_Diag arrive in the same ECU step: the fused loop reads both
+    cfg = load_config(overrides=["io.max_rx_frames_per_tick=1"])
     r = simulate(cfg, load_scenario("paper_tipin"), ecu="ams", duration_s=0.05)
-    assert r.info["lockstep_path"] == ("the ECU's diagnosis (ecu.diagnosis.enabled, the "
-                                       "ECU_Diag frame)")
+    assert r.info["lockstep_path"] == ("io.max_rx_frames_per_tick < 2 (the command and ECU_Diag "
+                                       "arrive in one step)")
