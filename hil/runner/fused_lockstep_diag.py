@@ -7,8 +7,9 @@ test_fused_lockstep_diag.py`` compares every log column, the events and the bus 
 - the controller step with the diagnosis in front (:func:`ecu_controller_step`): the ECU's own
   :func:`hil.ecu.diagnosis_kernel.ecu_diag_step` (checks, debounce, substitutes, limp home
   feeding the controller) on the :class:`~hil.ecu.diagnosis.Diagnosis` object's own arrays, so
-  its codes, timers and history are the run's after the call; without diagnosis
-  :func:`hil.ecu.kernel.ecu_step` alone, as :meth:`hil.ecu.controller.ReferenceEcu.step_into`;
+  its codes, timers and history are the run's after the call; without diagnosis the same call
+  with the diagnosis disabled (the controller alone, as
+  :meth:`hil.ecu.controller.ReferenceEcu.step_into` runs it);
 - the ECU's sender (:func:`diag_send`, :meth:`hil.ecu.diag_sender.DiagSender.due` with
   :meth:`hil.ecu.diagnosis.Diagnosis.frame`): due at its period or at once when the active codes
   change, the first ``mil_codes`` active codes in the order they were set, packed with the
@@ -33,10 +34,8 @@ from numba import njit
 from hil.can.dtc import DIAGNOSIS, DTC_CODES, DTC_SLOTS, dtc_number
 from hil.can.layout import FrameLayout
 from hil.can.layout_kernel import N_COLS, pack, unpack
-from hil.can.signal_layout import _I64_MAX, _I64_MIN
 from hil.ecu import diagnosis_kernel as dk
 from hil.ecu.diagnosis_kernel import R_ON, R_SEQ, X_LIMP, X_SEQ, ecu_diag_step
-from hil.ecu.kernel import ecu_step
 from hil.ecu.node import EcuNode
 from hil.io.diag_rx import DiagReceiver
 from hil.runner.fused_lockstep_bundles import (
@@ -138,11 +137,12 @@ def diag_arrays(node: EcuNode, receiver_diag: DiagReceiver | None,
         sd_cal, tables, offsets, sub = diag._sd_cal, diag._tables, diag._offsets, diag.substituted
         ist[G_DIAG_ON], ist[G_INVALID] = 1, node.ecu.invalid_frames
         ist[G_MIL_CODES] = diag.cal.mil_codes
-    else:  # typed placeholders: one compiled loop for both
+    else:  # the diagnosis step disabled (dc[D_ENABLED] = 0: the inputs pass through), on the
+        # controller's own tables: one compiled loop and one controller call site for both
         dc, st, codes, cond = np.zeros(dk.N_DCAL), np.zeros(dk.N_X), np.zeros((dk.N_R, N_DTC)), \
             np.zeros(N_DTC)
-        sd_cal, tables, offsets = np.zeros(1), np.zeros(1), np.zeros(1, dtype=np.int64)
-        sub = np.zeros(1)
+        sd_cal, tables, offsets = np.zeros(1), node.ecu._tables, node.ecu._offsets
+        sub = np.zeros(len(node._latest))
     tx_table = rx_table = np.zeros((0, N_COLS), dtype=np.int64)
     has_q = np.zeros(N_Q, dtype=np.int64)
     mf = node.map.diag_frame
@@ -151,7 +151,9 @@ def diag_arrays(node: EcuNode, receiver_diag: DiagReceiver | None,
         q_index = {q: i for i, q in enumerate(DIAGNOSIS)}
         sources = {by_q[q]: q_index[q] for q in sender.quantities}
         counter = mf.counter.name if mf.counter is not None else None
-        wide = {name: (_I64_MIN, _I64_MAX) for name in sources}  # the mask wraps (encode)
+        # no saturation: the bit mask wraps, as ScaledCodec.encode's does
+        i64 = np.iinfo(np.int64)
+        wide = {name: (int(i64.min), int(i64.max)) for name in sources}
         tx_table = mf.layout.table(sources, counter=counter, saturate=wide)
         ist[G_SEND_ON] = 1
         ist[G_COUNT_MAX] = int(sender._count_max)
@@ -204,16 +206,14 @@ def write_back(node: EcuNode, receiver_diag: DiagReceiver | None, dg: DiagArrays
 
 
 @njit(cache=True)
-def ecu_controller_step(state: np.ndarray, cal: np.ndarray, tables: np.ndarray,
-                        offsets: np.ndarray, inputs: np.ndarray, out: np.ndarray, t_s: float,
-                        dg: DiagArrays) -> None:
-    """:meth:`hil.ecu.controller.ReferenceEcu.step_into`: the controller, behind the diagnosis
-    when it is on (then on the diagnosis' tables: the controller's with the MAP model)."""
-    if dg.ist[G_DIAG_ON] != 0:
-        ecu_diag_step(state, cal, inputs, out, t_s, dg.dc, dg.st, dg.codes, dg.cond, dg.sd_cal,
-                      dg.tables, dg.offsets, dg.sub, dg.ist[G_INVALID])
-    else:
-        ecu_step(state, cal, tables, offsets, inputs, out, t_s)
+def ecu_controller_step(state: np.ndarray, cal: np.ndarray, inputs: np.ndarray, out: np.ndarray,
+                        t_s: float, dg: DiagArrays) -> None:
+    """:meth:`hil.ecu.controller.ReferenceEcu.step_into`: the controller behind the diagnosis
+    (on the diagnosis' tables: the controller's with the MAP model). With the diagnosis off its
+    step is disabled and passes the inputs through bit for bit, so the controller sees what
+    :func:`hil.ecu.kernel.ecu_step` alone would."""
+    ecu_diag_step(state, cal, inputs, out, t_s, dg.dc, dg.st, dg.codes, dg.cond, dg.sd_cal,
+                  dg.tables, dg.offsets, dg.sub, dg.ist[G_INVALID])
 
 
 @njit(cache=True)

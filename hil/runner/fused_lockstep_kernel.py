@@ -210,7 +210,7 @@ def _ecu_step(k: int, t_s: float, ecu: EcuArrays, dg: DiagArrays, ls: np.ndarray
     latest = ecu.latest
     latest[I_ENGINE1_AGE_S] = _age(t_s, ecu.arrival_s, ecu.fast)
     latest[I_ENGINE2_AGE_S] = _age(t_s, ecu.arrival_s, ecu.slow)
-    ecu_controller_step(ecu.state, ecu.cal, ecu.tables, ecu.offsets, latest, ecu.out, t_s, dg)
+    ecu_controller_step(ecu.state, ecu.cal, latest, ecu.out, t_s, dg)
     values = ecu.values
     for c in range(ecu.cmd_slots.shape[0]):
         value = ecu.out[ecu.cmd_slots[c, 1]]
