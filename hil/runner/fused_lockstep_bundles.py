@@ -119,8 +119,30 @@ class LogArrays(NamedTuple):
     stall_time_s: np.ndarray  # float64[1]
 
 
+# numba compiles an njit callee once per combination of *literal* arguments (a module constant
+# or a number written at the call site is a literal): the loop's helpers take their kinds and
+# flags as np.int64(...) or as arrays, so each compiles once (a cold compile of the loop costs
+# seconds per extra specialisation).
+
+
 @njit(cache=True)
-def add_event(log: LogArrays, ls: np.ndarray, kind: int, step: int, arg: int) -> None:
+def log_frame(log: LogArrays, ls: np.ndarray, step: int, index: int | np.int64,
+              payload: np.ndarray, n: int) -> None:
+    """Append a frame (``index``: a tx frame, ``LOG_COMMAND`` or ``LOG_DIAG``) to the bus log
+    when one is kept (``ls[L_RECORD_FRAMES]``); the front sized it for the run."""
+    if ls[L_RECORD_FRAMES] == 0:
+        return
+    j = ls[L_N_LOG]
+    log.step[j] = step
+    log.frame[j] = index
+    for b in range(n):  # a loop, not a slice copy: no shape-mismatch error path to compile
+        log.data[j, b] = payload[b]
+    ls[L_N_LOG] = j + 1
+
+
+@njit(cache=True)
+def add_event(log: LogArrays, ls: np.ndarray, kind: int | np.int64, step: int,
+              arg: int | np.int64) -> None:
     """Append an event (counted beyond the capacity, which the front sizes for the run)."""
     j = ls[L_N_EVENTS]
     if j < log.events.shape[0]:

@@ -41,11 +41,10 @@ from hil.io.diag_rx import DiagReceiver
 from hil.runner.fused_lockstep_bundles import (
     EV_DTC_CLEARED,
     EV_DTC_SET,
-    L_N_LOG,
-    L_RECORD_FRAMES,
     LOG_DIAG,
     LogArrays,
     add_event,
+    log_frame,
 )
 
 N_DTC: Final = len(DTC_CODES)
@@ -65,7 +64,9 @@ F_PERIOD_S, F_DUE_S = 0, 1
 class DiagArrays(NamedTuple):
     """The ECU's diagnosis arrays, its ``ECU_Diag`` sender and the target's DTC receiver."""
 
-    dc: np.ndarray  # the Diagnosis object's packed calibration, state, codes, scratch, tables
+    # the Diagnosis object's own arrays (hil.ecu.diagnosis_kernel): calibration, state, codes,
+    # condition scratch, speed-density calibration, tables (the controller's + the MAP model)
+    dc: np.ndarray
     st: np.ndarray
     codes: np.ndarray
     cond: np.ndarray
@@ -260,12 +261,7 @@ def diag_send(k: int, t_s: float, dg: DiagArrays, ls: np.ndarray, log: LogArrays
     ist[G_SENT] += 1
     ist[G_LAST_SENT] = k
     ist[G_QUEUED] = 1  # the target reads it in this step's drain, after the command
-    if ls[L_RECORD_FRAMES] != 0:
-        j = ls[L_N_LOG]
-        log.step[j] = k
-        log.frame[j] = LOG_DIAG
-        log.data[j, :n] = dg.payload[:n]
-        ls[L_N_LOG] = j + 1
+    log_frame(log, ls, k, np.int64(LOG_DIAG), dg.payload, n)
 
 
 @njit(cache=True)
@@ -283,7 +279,8 @@ def diag_take(k: int, dg: DiagArrays, ls: np.ndarray, log: LogArrays) -> None:
     raw = dg.rx_raw
     unpack(dg.payload[: ist[G_LENGTH]], dg.rx_table, raw)
     active = dg.active
-    active[:] = 0
+    for c in range(N_DTC):
+        active[c] = 0
     n_active = 0
     for j in range(Q_DTC1, N_Q):
         number = raw[j] if dg.has_q[j] != 0 else 0
@@ -303,7 +300,7 @@ def diag_take(k: int, dg: DiagArrays, ls: np.ndarray, log: LogArrays) -> None:
     for c in range(N_DTC):
         on = active[c] != 0
         if on != (row[c] == 1.0):
-            add_event(log, ls, EV_DTC_SET if on else EV_DTC_CLEARED, k, c)
+            add_event(log, ls, np.int64(EV_DTC_SET if on else EV_DTC_CLEARED), k, c)
         row[c] = 1.0 if on else 0.0
     cols = dg.columns
     for c in range(cols.shape[0]):

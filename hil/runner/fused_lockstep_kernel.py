@@ -72,10 +72,8 @@ from hil.runner.fused_lockstep_bundles import (
     L_HIL_ALIVE_LAST,
     L_LAST_ECU_STEP,
     L_LAST_VALID_NS,
-    L_N_LOG,
     L_N_TOTAL,
     L_NOISE_ROW,
-    L_RECORD_FRAMES,
     L_REJECTED,
     L_RX_ACCEPTED,
     L_RX_OOR,
@@ -96,6 +94,7 @@ from hil.runner.fused_lockstep_bundles import (
     RxArrays,
     TxArrays,
     add_event,
+    log_frame,
     plan,
 )
 from hil.runner.fused_lockstep_diag import DiagArrays, diag_send, diag_take, ecu_controller_step
@@ -111,7 +110,7 @@ def _unpack_le(payload: np.ndarray, length: int) -> np.int64:
 
 
 @njit(cache=True)
-def _decode(raw: np.int64, dec_i: np.ndarray, dec_f: np.ndarray, r0: int, r1: int,
+def _decode(raw: np.int64, dec_i: np.ndarray, dec_f: np.ndarray, r0: int | np.int64, r1: int,
             out: np.ndarray) -> None:
     """:meth:`hil.can.scaled.ScaledCodec.decode_into` (Intel integer signals): rows r0..r1."""
     for r in range(r0, r1):
@@ -123,9 +122,10 @@ def _decode(raw: np.int64, dec_i: np.ndarray, dec_f: np.ndarray, r0: int, r1: in
 
 
 @njit(cache=True)
-def _send_due(step: int, snapshot: bool, sensor: SensorArrays, tx: TxArrays, ecu: EcuArrays,
+def _send_due(step: int, state: np.ndarray, sensor: SensorArrays, tx: TxArrays, ecu: EcuArrays,
               rx: RxArrays, ls: np.ndarray, log: LogArrays) -> None:
-    """The frames due at ``step``: sample, pack, log, and hand them to the ECU's decoders."""
+    """The frames due at ``step``: sample ``state`` (the sensor state, or its snapshot), pack,
+    log, and hand them to the ECU's decoders."""
     now_ns = step * ls[L_DT_NS]
     sampled = False
     for i in range(tx.period_ns.shape[0]):
@@ -143,8 +143,8 @@ def _send_due(step: int, snapshot: bool, sensor: SensorArrays, tx: TxArrays, ecu
             if not sampled:
                 row = ls[L_NOISE_ROW]
                 ls[L_NOISE_ROW] = row + 1
-                adc_sample_packed(sensor.snap if snapshot else sensor.state, sensor.params,
-                                  tx.noise[row], tx.adc_counts, tx.measured)
+                adc_sample_packed(state, sensor.params, tx.noise[row], tx.adc_counts,
+                                  tx.measured)
                 sampled = True
             for m in range(N_M):
                 if tx.meas_mask[i, m] != 0:
@@ -160,16 +160,11 @@ def _send_due(step: int, snapshot: bool, sensor: SensorArrays, tx: TxArrays, ecu
             pack(raw, table, tx.counter[i], out)
         tx.counter[i] = (tx.counter[i] + 1) % tx.modulus[i]
         tx.counts[i, 1] += 1
-        if ls[L_RECORD_FRAMES] != 0:
-            j = ls[L_N_LOG]
-            log.step[j] = step
-            log.frame[j] = i
-            log.data[j, :n] = out
-            ls[L_N_LOG] = j + 1
+        log_frame(log, ls, step, i, tx.payload[i], n)
         # the ECU's receive queue, read at its next step: decoding now gives the same inputs
         kind = ecu.kind[i]
         if kind == ECU_DECODE:
-            _decode(_unpack_le(out, n), ecu.dec_i, ecu.dec_f, ecu.dec_rows[i],
+            _decode(_unpack_le(tx.payload[i], n), ecu.dec_i, ecu.dec_f, ecu.dec_rows[i],
                     ecu.dec_rows[i + 1], ecu.latest)
             ecu.arrived[ecu.arrival_index[i]] = 1
             ls[L_ECU_QUEUED] += 1
@@ -227,12 +222,7 @@ def _ecu_step(k: int, t_s: float, ecu: EcuArrays, dg: DiagArrays, ls: np.ndarray
     for b in range(ecu.length):
         ecu.payload[b] = np.uint8((raw >> np.int64(8 * b)) & 0xFF)
     ls[L_ECU_SENT] += 1
-    if ls[L_RECORD_FRAMES] != 0:
-        j = ls[L_N_LOG]
-        log.step[j] = k
-        log.frame[j] = LOG_COMMAND
-        log.data[j, :ecu.length] = ecu.payload[:ecu.length]
-        ls[L_N_LOG] = j + 1
+    log_frame(log, ls, k, np.int64(LOG_COMMAND), ecu.payload, ecu.length)
     diag_send(k, t_s, dg, ls, log)
 
 
@@ -256,7 +246,7 @@ def _receive(now_ns: int, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray) -> None:
     ls[L_RX_RECEIVED] += 1
     vals = rx.values
     raw = _unpack_le(ecu.payload, ecu.length)
-    _decode(raw, rx.dec_i, rx.dec_f, 0, rx.dec_i.shape[0], vals)
+    _decode(raw, rx.dec_i, rx.dec_f, np.int64(0), rx.dec_i.shape[0], vals)
     if rx.has_counter != 0:
         counter = np.int64(vals[N_CMD])
         if ls[L_LAST_VALID_NS] != NONE and now_ns - ls[L_LAST_VALID_NS] > ls[L_TIMEOUT_NS]:
@@ -329,7 +319,7 @@ def _service(k: int, u: np.ndarray, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray
             ls[L_FAIL_SAFE] = 1
             ls[L_FS_ENTRIES] += 1
             rx.cmd_columns[5] = 1.0
-            add_event(log, ls, EV_FAIL_SAFE_ENTERED, k, 0)
+            add_event(log, ls, np.int64(EV_FAIL_SAFE_ENTERED), k, np.int64(0))
         for j in range(rx.fs_slots.shape[0]):
             u[rx.fs_slots[j]] = rx.fs_values[j]
         ls[L_APPLIED] = 0
@@ -337,7 +327,8 @@ def _service(k: int, u: np.ndarray, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray
     if ls[L_FAIL_SAFE] != 0:
         ls[L_FAIL_SAFE] = 0
         rx.cmd_columns[5] = 0.0
-        add_event(log, ls, EV_FAIL_SAFE_LEFT if ls[L_FS_ENTRIES] else EV_ECU_ONLINE, k, 0)
+        kind = EV_FAIL_SAFE_LEFT if ls[L_FS_ENTRIES] else EV_ECU_ONLINE
+        add_event(log, ls, np.int64(kind), k, np.int64(0))
     if ls[L_APPLIED] != 0:
         return
     _apply_command(u, rx)
@@ -356,14 +347,14 @@ def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: 
     n_total = ls[L_N_TOTAL]
     every = ls[L_ECU_EVERY]
     dt_s = plant.dt_s
-    pending = -1
+    pending = np.int64(-1)  # not a literal: one specialisation of _send_due
     worst = 0
     while counters[C_STEP] < n_total:
         k = counters[C_STEP]
         if pending >= 0:
-            _send_due(pending, True, sensor, tx, ecu, rx, ls, log)
-            pending = -1
-        _send_due(k, False, sensor, tx, ecu, rx, ls, log)
+            _send_due(pending, sensor.snap, sensor, tx, ecu, rx, ls, log)
+            pending = np.int64(-1)
+        _send_due(k, sensor.state, sensor, tx, ecu, rx, ls, log)
         if k % every == 0:
             _ecu_step(k, k * dt_s, ecu, dg, ls, log)
             _service(k, plant.u, ecu, rx, ls, log)
@@ -372,7 +363,7 @@ def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: 
         if stop > n_total:
             stop = n_total
             if pending >= n_total:
-                pending = -1
+                pending = np.int64(-1)
         counters[C_N_STEPS] = stop - k
         counters[C_SNAP_STEP] = pending
         status = fused_advance(plant, sensor, scen, active, record, counters)
@@ -384,7 +375,7 @@ def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: 
         if status == STATUS_STALLED and ls[L_STALLED] == 0:
             ls[L_STALLED] = 1
             log.stall_time_s[0] = plant.x[X_TIME_S]
-            add_event(log, ls, EV_ENGINE_STALLED, counters[C_STEP], 0)
+            add_event(log, ls, np.int64(EV_ENGINE_STALLED), counters[C_STEP], np.int64(0))
     if pending >= 0 and counters[C_STEP] >= pending:
-        _send_due(pending, True, sensor, tx, ecu, rx, ls, log)
+        _send_due(pending, sensor.snap, sensor, tx, ecu, rx, ls, log)
     return worst
