@@ -210,7 +210,7 @@ def run_fused(dp: DataPath, node: EcuNode, n_total: int, ecu_every: int,
     ecu = fb.EcuArrays(
         kind, arrival_index, dec_rows, dec_i, dec_f, arrival, np.zeros(len(arrival), np.int64),
         np.array(node._fast, dtype=np.int64), np.array(node._slow, dtype=np.int64),
-        ref._state, ref._cal, ref._tables, ref._offsets, node._latest, ref.out,
+        ref._state, ref._cal, node._latest, ref.out,
         np.array([(i, fld) for i, fld, _, _ in node._cmd_slots], np.int64).reshape(-1, 2),
         np.array([(lo, hi) for _, _, lo, hi in node._cmd_slots], np.float64).reshape(-1, 2),
         np.ascontiguousarray(enc[0][:, [0, 1, 3]]), enc[1],

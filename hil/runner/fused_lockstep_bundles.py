@@ -68,10 +68,8 @@ class EcuArrays(NamedTuple):
     arrived: np.ndarray  # int64[n_arr] scratch: received since the last ECU step
     fast: np.ndarray  # int64[:]: the arrival indices of the fast-frame group
     slow: np.ndarray  # int64[:]
-    state: np.ndarray  # the controller's S_* arrays, cal, tables, offsets, inputs, outputs
-    cal: np.ndarray
-    tables: np.ndarray
-    offsets: np.ndarray
+    state: np.ndarray  # the controller's S_* state, calibration, inputs, outputs (its tables:
+    cal: np.ndarray  # the diagnosis bundle's, hil.runner.fused_lockstep_diag)
     latest: np.ndarray
     out: np.ndarray
     cmd_slots: np.ndarray  # int64[m, 2]: value index, output field

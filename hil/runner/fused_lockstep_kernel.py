@@ -347,13 +347,14 @@ def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: 
     n_total = ls[L_N_TOTAL]
     every = ls[L_ECU_EVERY]
     dt_s = plant.dt_s
-    pending = np.int64(-1)  # not a literal: one specialisation of _send_due
+    # np.int64: not a numba literal (a literal -1 compiles _send_due once more); int(): for mypy
+    pending = int(np.int64(-1))
     worst = 0
     while counters[C_STEP] < n_total:
         k = counters[C_STEP]
         if pending >= 0:
             _send_due(pending, sensor.snap, sensor, tx, ecu, rx, ls, log)
-            pending = np.int64(-1)
+            pending = int(np.int64(-1))
         _send_due(k, sensor.state, sensor, tx, ecu, rx, ls, log)
         if k % every == 0:
             _ecu_step(k, k * dt_s, ecu, dg, ls, log)
@@ -363,7 +364,7 @@ def run(plant: PlantArrays, sensor: SensorArrays, scen: ScenarioArrays, active: 
         if stop > n_total:
             stop = n_total
             if pending >= n_total:
-                pending = np.int64(-1)
+                pending = int(np.int64(-1))
         counters[C_N_STEPS] = stop - k
         counters[C_SNAP_STEP] = pending
         status = fused_advance(plant, sensor, scen, active, record, counters)
