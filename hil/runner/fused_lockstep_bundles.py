@@ -22,10 +22,14 @@ L_STOPPED_STATUS, L_ECU_QUEUED_IGNORED, L_LAST_ECU_STEP, L_STATUS_SENT = range(2
 N_LS: Final = 32
 #: ``L_HIL_ALIVE_LAST`` / ``L_LAST_VALID_NS`` before any frame (Python's None)
 NONE: Final = -(2**62)
-#: event kinds in ``events[:, 0]`` (``events[:, 1]`` is the step)
-EV_ECU_ONLINE, EV_FAIL_SAFE_ENTERED, EV_FAIL_SAFE_LEFT, EV_ENGINE_STALLED = range(4)
-#: ``log_frame`` of a command frame (other rows: the index into the HIL's tx frames)
+#: event kinds in ``events[:, 0]`` (``events[:, 1]`` is the step, ``events[:, 2]`` the DTC
+#: index into ``hil.can.dtc.DTC_CODES`` of a DTC event)
+(EV_ECU_ONLINE, EV_FAIL_SAFE_ENTERED, EV_FAIL_SAFE_LEFT, EV_ENGINE_STALLED, EV_DTC_SET,
+ EV_DTC_CLEARED) = range(6)
+#: ``log_frame`` of the ECU's command frame and of its ECU_Diag (other rows: the index into the
+#: HIL's tx frames)
 LOG_COMMAND: Final = -1
+LOG_DIAG: Final = -2
 #: ``ecu_kind`` of a tx frame: decoded into the ECU's inputs, the HIL status, ignored
 ECU_DECODE, ECU_STATUS, ECU_IGNORE = range(3)
 #: the number of Commands fields (and the slot of the alive counter in the decoded values)
@@ -64,10 +68,8 @@ class EcuArrays(NamedTuple):
     arrived: np.ndarray  # int64[n_arr] scratch: received since the last ECU step
     fast: np.ndarray  # int64[:]: the arrival indices of the fast-frame group
     slow: np.ndarray  # int64[:]
-    state: np.ndarray  # the controller's S_* arrays, cal, tables, offsets, inputs, outputs
-    cal: np.ndarray
-    tables: np.ndarray
-    offsets: np.ndarray
+    state: np.ndarray  # the controller's S_* state, calibration, inputs, outputs (its tables:
+    cal: np.ndarray  # the diagnosis bundle's, hil.runner.fused_lockstep_diag)
     latest: np.ndarray
     out: np.ndarray
     cmd_slots: np.ndarray  # int64[m, 2]: value index, output field
@@ -111,8 +113,41 @@ class LogArrays(NamedTuple):
     step: np.ndarray  # int64[cap]
     frame: np.ndarray  # int64[cap]: tx frame index or LOG_COMMAND
     data: np.ndarray  # uint8[cap, 8]
-    events: np.ndarray  # int64[cap_ev, 2]
+    events: np.ndarray  # int64[cap_ev, 3]: kind, step, DTC index
     stall_time_s: np.ndarray  # float64[1]
+
+
+# numba compiles an njit callee once per combination of *literal* arguments (a module constant
+# or a number written at the call site is a literal): the loop's helpers take their kinds and
+# flags as np.int64(...) or as arrays, so each compiles once (a cold compile of the loop costs
+# seconds per extra specialisation).
+
+
+@njit(cache=True)
+def log_frame(log: LogArrays, ls: np.ndarray, step: int, index: int | np.int64,
+              payload: np.ndarray, n: int) -> None:
+    """Append a frame (``index``: a tx frame, ``LOG_COMMAND`` or ``LOG_DIAG``) to the bus log
+    when one is kept (``ls[L_RECORD_FRAMES]``); the front sized it for the run."""
+    if ls[L_RECORD_FRAMES] == 0:
+        return
+    j = ls[L_N_LOG]
+    log.step[j] = step
+    log.frame[j] = index
+    for b in range(n):  # a loop, not a slice copy: no shape-mismatch error path to compile
+        log.data[j, b] = payload[b]
+    ls[L_N_LOG] = j + 1
+
+
+@njit(cache=True)
+def add_event(log: LogArrays, ls: np.ndarray, kind: int | np.int64, step: int,
+              arg: int | np.int64) -> None:
+    """Append an event (counted beyond the capacity, which the front sizes for the run)."""
+    j = ls[L_N_EVENTS]
+    if j < log.events.shape[0]:
+        log.events[j, 0] = kind
+        log.events[j, 1] = step
+        log.events[j, 2] = arg
+    ls[L_N_EVENTS] = j + 1
 
 
 @njit(cache=True)
