@@ -100,8 +100,17 @@ def check_range(path: Path | str, frame: FrameLayout, sig: SignalLayout) -> None
         )
 
 
+#: loaded DBCs of this process by (resolved path, mtime ns, size): a sweep or a test session
+#: runs hundreds of short runs on one file, and cantools' parser takes ~15 ms a load
+_LOADED: dict[tuple[str, int, int], Dbc] = {}
+_MAX_LOADED = 16
+
+
 def load_dbc(path: str | Path | None = None) -> Dbc:
     """Load a DBC once and compile its frame layouts (default: the shipped ``hil_engine.dbc``).
+
+    A file loaded before and unchanged since (same modification time and size) is not parsed
+    again: the same :class:`Dbc` is returned (treat it as read-only).
 
     :raises DbcError: when the file cannot be read or parsed (cantools' message, with the file),
         or a signal cannot carry its own range.
@@ -111,6 +120,23 @@ def load_dbc(path: str | Path | None = None) -> Dbc:
 
         path = default_dbc_path()
     dbc_path = Path(path)
+    try:
+        st = dbc_path.stat()
+    except OSError as err:
+        raise DbcError(f"{dbc_path}: cannot load the DBC: {err}") from err
+    key = (str(dbc_path.resolve()), st.st_mtime_ns, st.st_size)
+    hit = _LOADED.get(key)
+    if hit is not None and hit.path == dbc_path:
+        return hit
+    dbc = _parse(dbc_path)
+    if len(_LOADED) >= _MAX_LOADED:
+        _LOADED.pop(next(iter(_LOADED)))
+    _LOADED[key] = dbc
+    return dbc
+
+
+def _parse(dbc_path: Path) -> Dbc:
+    """Parse and check ``dbc_path`` (see :func:`load_dbc`)."""
     try:
         db = cantools.database.load_file(str(dbc_path), database_format="dbc", strict=True)
     except (OSError, cantools.database.UnsupportedDatabaseFormatError, ValueError,

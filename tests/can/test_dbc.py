@@ -75,3 +75,23 @@ def test_frame_and_signal_lookup_errors() -> None:
         f'{dbc.path}: message "HIL_Engine2" (0x101) has no signal "Lambda" (signal map key '
         "sensors.ego_lambda); it has EgoVoltage, ManifoldTemp, CoolantTemp, AmbientTemp, "
         "BaroPressure, Engine2Counter")
+
+
+def test_an_unchanged_dbc_is_parsed_once(tmp_path: Path) -> None:
+    import os
+    import shutil
+
+    from hil.can.dbc import load_dbc
+    from hil.resources import default_dbc_path
+
+    path = tmp_path / "copy.dbc"
+    shutil.copy(default_dbc_path(), path)
+    first = load_dbc(path)
+    assert load_dbc(path) is first
+    # an edit (new modification time) is parsed again
+    text = path.read_text().replace("BO_ 256 HIL_Engine1", "BO_ 288 HIL_Engine1")
+    path.write_text(text)
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    second = load_dbc(path)
+    assert second is not first and second.by_name["HIL_Engine1"].frame_id == 288
