@@ -36,6 +36,7 @@ from hil.engine.layout import (
     Y_THROTTLE_DEG,
     Y_TMAN_K,
 )
+from hil.io import sensor_gains as sg
 from hil.io.ego_kernel import ego_static_v, wideband_raw
 
 # ---- sensor state ss (float64[::1], length N_S) ------------------------------------------------
@@ -178,14 +179,6 @@ N_PARAMS: Final = 48
 assert len(SensorParams._fields) == N_PARAMS
 
 @njit(cache=True)
-def _lag_gain(dt_s: float, tau_s: float) -> float:
-    """The exact first-order-hold gain 1 - exp(-dt/tau); 1 (no lag) when tau is 0."""
-    if tau_s <= 0.0:
-        return 1.0
-    return 1.0 - math.exp(-dt_s / tau_s)
-
-
-@njit(cache=True)
 def maf_flow_kg_s(v: float, v_zero: float, v_span: float, full_scale_kg_s: float) -> float:
     """Inverse hot-wire transfer: the flow the ECU reads from voltage v (0 below v_zero)."""
     if v <= v_zero:
@@ -232,31 +225,39 @@ def sensor_step(ss: F64Array, sp: SensorParams, y: F64Array, dt_s: float) -> Non
     :param y: ndarray(float64, ndim=1), the plant outputs (indices Y_* of hil.engine.layout).
     :param dt_s: step, s; 0 only recomputes the voltages.
 
-    Notes: jit-compiled by Numba; no allocation.
+    Notes: jit-compiled by Numba; no allocation. A loop of equal steps calls
+    :func:`sensor_step_gains` with the gains computed once instead.
     """
-    a = _lag_gain(dt_s, sp.map_tau_s)
+    sensor_step_gains(ss, sp, sg.sensor_gains(sp, dt_s), y, dt_s)
+
+
+@njit(cache=True)
+def sensor_step_gains(ss: F64Array, sp: SensorParams, g: sg.Gains, y: F64Array, dt_s: float) -> None:
+    """:func:`sensor_step` with the lags' gains for ``dt_s`` given
+    (:func:`hil.io.sensor_gains.sensor_gains`)."""
+    a = g[sg.G_MAP]
     ss[S_MAP_KPA] += a * (y[Y_MAP_KPA] - ss[S_MAP_KPA])
-    a = _lag_gain(dt_s, sp.baro_tau_s)
+    a = g[sg.G_BARO]
     ss[S_BARO_KPA] += a * (y[Y_PAMB_KPA] - ss[S_BARO_KPA])
-    a = _lag_gain(dt_s, sp.maf_tau_s)
+    a = g[sg.G_MAF]
     ss[S_MAF_KG_S] += a * (sp.maf_gain * y[Y_MDOT_AI_KG_S] - ss[S_MAF_KG_S])
-    a = _lag_gain(dt_s, sp.temp_tau_s)
+    a = g[sg.G_TEMP]
     ss[S_TMAN_K] += a * (y[Y_TMAN_K] - ss[S_TMAN_K])
     ss[S_TCOOL_K] += a * (sp.coolant_k - ss[S_TCOOL_K])
     ss[S_TAMB_K] += a * (y[Y_TAMB_K] - ss[S_TAMB_K])
     ss[S_THROTTLE_DEG] = y[Y_THROTTLE_DEG]
 
-    a = _lag_gain(dt_s, sp.ego_mix_tau_s)
+    a = g[sg.G_EGO_MIX]
     ss[S_EGO_LAMBDA] += a * (y[Y_AF_EXH] / sp.af_stoich - ss[S_EGO_LAMBDA])
     v_static = ego_static_v(ss[S_EGO_LAMBDA], sp.ego_v_lean_v, sp.ego_v_rich_v, sp.ego_slope)
     # a rising voltage is a lean-to-rich transition, which zirconia cells make faster
     if v_static > ss[S_EGO_V]:
-        a = _lag_gain(dt_s, sp.ego_tau_lean_to_rich_s)
+        a = g[sg.G_EGO_LEAN_TO_RICH]
     else:
-        a = _lag_gain(dt_s, sp.ego_tau_rich_to_lean_s)
+        a = g[sg.G_EGO_RICH_TO_LEAN]
     ss[S_EGO_V] += a * (v_static - ss[S_EGO_V])
     if sp.ego_wb_on != 0.0:  # the wideband cell sees the same mixed exhaust, with its own lag
-        a = _lag_gain(dt_s, sp.ego_wb_tau_s)
+        a = g[sg.G_EGO_WB]
         ss[S_EGO_WB_LAMBDA] += a * (ss[S_EGO_LAMBDA] - ss[S_EGO_WB_LAMBDA])
 
     _measure_speed(ss, sp, y[Y_SPEED_RAD_S], dt_s)

@@ -33,7 +33,8 @@ from numba import njit, typeof
 from hil.engine.kernel import step as engine_step
 from hil.engine.layout import N_Y, STATUS_NONFINITE
 from hil.engine.packed import state_of, unpack_params
-from hil.io.sensor_kernel import params_from_array, sensor_step
+from hil.io.sensor_gains import sensor_gains
+from hil.io.sensor_kernel import params_from_array, sensor_step_gains
 from hil.scenario.sampler import ActiveInputs, ScenarioArrays, sample_active
 
 #: counters of :func:`advance` (int64 array): the global step, the next record row, record every
@@ -152,6 +153,7 @@ def advance(
     rec_every = counters[C_REC_EVERY]
     snap_step = counters[C_SNAP_STEP]
     worst = 0
+    gains = sensor_gains(sp, dt_s)  # the step is fixed: the lags' gains are too
     for _ in range(counters[C_N_STEPS]):
         sample_active(scen, active, step_index * dt_s, u)
         status = engine_step(st, p, u, dt_s, y)
@@ -160,7 +162,7 @@ def advance(
             break
         if status > worst:
             worst = status
-        sensor_step(ss, sp, y, dt_s)
+        sensor_step_gains(ss, sp, gains, y, dt_s)
         step_index += 1
         if step_index == snap_step:
             sensor.snap[:] = ss
