@@ -11,18 +11,21 @@ rounds, and the worst max):
 - sustained ``--rate`` frames/s for ``--sustain-s`` between two processes (bursts of 10 frames
   every 10/rate s, like a 1 kHz HIL tick with ten frames): frames lost = sent - received.
 
-``hil_shm`` uses the compiled lock-free ring where it is built (``hil.can._shm_ring``);
-``hil_shm-flock`` is the pure-Python fallback (``HIL_SHM_LOCK_FREE=0``: writers take ``flock``);
-``hil_shm-poll`` is hil_shm with ``wait="poll"`` (sleep-polling readers instead of futex
-wake-ups). ``--locks`` adds what one lock/unlock pair of each candidate primitive costs here
-(flock, a process-shared POSIX semaphore through ctypes) beside a bare ctypes call and a whole
-lock-free send, and the host's wake floor: the same one-way probe through a pipe, the reader
-blocked in ``os.read``. hil_shm runs in the host's namespace; udp_multicast only inside a private network
-namespace (``hil.testing.netns``). All run as the same worker command (``--worker``), so all pay
-the same process start-up. Usage::
+``hil_shm`` uses the compiled lock-free ring where it is built (``hil.can._shm_ring``) and its
+default ``wait="auto"``; ``hil_shm-pipe`` and ``hil_shm-futex`` force the reader's wake-up (a byte
+to its FIFO, or ``FUTEX_WAKE``), ``hil_shm-poll`` is ``wait="poll"`` (20 µs sleeps);
+``hil_shm-flock`` is the pure-Python fallback (``HIL_SHM_LOCK_FREE=0``: writers take ``flock``).
+``pipe-floor`` is the host's wake floor: the same one-way probe through a plain pipe, the reader
+blocked in ``os.read`` (latency only). ``--locks`` adds what one lock/unlock pair of each candidate
+primitive costs here (flock, a process-shared POSIX semaphore through ctypes) beside a bare ctypes
+call and a whole lock-free send. hil_shm runs in the host's namespace; udp_multicast only inside a
+private network namespace (``hil.testing.netns``). All run as the same worker command
+(``--worker``), so all pay the same process start-up; ``--cpu N`` pins every worker and its
+children to CPU N. Usage::
 
-    python scripts/bench_shm.py                 # both buses, 2 rounds, a table
+    python scripts/bench_shm.py                 # every bus, 2 rounds, a table
     python scripts/bench_shm.py --rounds 3 --json out.json
+    python scripts/bench_shm.py --rounds 3 --only hil_shm-pipe,hil_shm-futex,pipe-floor
 """
 
 from __future__ import annotations
@@ -46,9 +49,18 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 BURST = 10
-#: hil_shm (lock-free ring, futex wake-ups), hil_shm-flock (the fallback's flock writers),
-#: hil_shm-poll (wait="poll": 20 µs sleeps), python-can's udp_multicast
-BUSES = ("hil_shm", "hil_shm-flock", "hil_shm-poll", "udp_multicast")
+#: hil_shm (lock-free ring, wait="auto"), its wait modes forced, hil_shm-flock (the fallback's
+#: flock writers), python-can's udp_multicast, and the wake floor of a plain pipe
+BUSES = ("hil_shm", "hil_shm-pipe", "hil_shm-futex", "hil_shm-poll", "hil_shm-flock", "udp_multicast",
+         "pipe-floor")
+
+
+def _bus_list(text: str) -> list[str]:
+    buses = [b.strip() for b in text.split(",") if b.strip()]
+    bad = [b for b in buses if b not in BUSES]
+    if bad or not buses:
+        raise argparse.ArgumentTypeError(f"unknown bus {bad or text!r}: expected some of {', '.join(BUSES)}")
+    return buses
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -57,8 +69,8 @@ def _pct(values: list[float], q: float) -> float:
 
 
 def _open(interface: str, channel: str) -> can.BusABC:
-    if interface == "hil_shm-poll":  # hil_shm with sleep-polling readers instead of the futex
-        return can.Bus(interface="hil_shm", channel=channel, wait="poll")
+    if interface in ("hil_shm-poll", "hil_shm-pipe", "hil_shm-futex"):  # a wait mode forced
+        return can.Bus(interface="hil_shm", channel=channel, wait=interface.split("-")[1])
     if interface == "hil_shm-flock":  # the worker set HIL_SHM_LOCK_FREE=0 (inherited by its children)
         return can.Bus(interface="hil_shm", channel=channel)
     return can.Bus(interface=interface, channel=channel)
@@ -306,9 +318,12 @@ def measure_sustained(interface: str, channel: str, rate_hz: int, seconds: float
 def worker(interface: str, channel: str, args: argparse.Namespace) -> dict[str, Any]:
     """Every measurement on one bus; the dict printed as JSON by ``--worker``."""
     res: dict[str, Any] = {"interface": interface}
+    if interface == "pipe-floor":
+        floor = measure_wake_floor(args.latency_frames, args.period_us)
+        res.update({k.removeprefix("pipe_"): v for k, v in floor.items()})
+        return res
     if interface == "hil_shm" and args.locks:
         res.update(measure_locks(args.cost_frames))
-        res.update(measure_wake_floor(args.latency_frames, args.period_us))
     res.update(measure_costs(interface, channel, args.cost_frames))
     res.update(measure_latency(interface, channel, args.latency_frames, args.period_us))
     res.update({f"sustain_{k}": v for k, v in
@@ -320,7 +335,8 @@ def _worker_cmd(interface: str, args: argparse.Namespace) -> list[str]:
     return [sys.executable, str(Path(__file__).resolve()), "--worker", interface,
             "--cost-frames", str(args.cost_frames), "--latency-frames", str(args.latency_frames),
             "--period-us", str(args.period_us), "--rate", str(args.rate),
-            "--sustain-s", str(args.sustain_s)] + (["--locks"] if args.locks else [])
+            "--sustain-s", str(args.sustain_s)] + (["--locks"] if args.locks else []) + (
+                [] if args.cpu is None else ["--cpu", str(args.cpu)])
 
 
 def run_round(interface: str, args: argparse.Namespace) -> dict[str, Any] | None:
@@ -364,12 +380,16 @@ def print_table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
           f"{args.sustain_s} s (frames); medians of {rows[0]['rounds']} interleaved rounds")
     print(head)
     print("-" * len(head))
+    def cell(r: dict[str, Any], key: str, width: int, fmt: str) -> str:
+        v = r.get(key)
+        return f"{'-' if v is None else format(v, fmt):>{width}}"
+
     for r in rows:
-        ovr = "-" if r["sustain_overrun"] is None else str(r["sustain_overrun"])
-        print(f"{r['interface']:<14}{r['send_med_us']:9.1f}{r['send_p99_us']:7.1f}"
-              f"{r['recv_med_us']:10.1f}{r['recv_p99_us']:7.1f}{r['lat_med_us']:11.1f}"
-              f"{r['lat_p99_us']:8.1f}{r['lat_max_us']:8.0f}{r['sustain_sent']:9d}"
-              f"{r['sustain_lost']:6d}{ovr:>8}")
+        print(f"{r['interface']:<14}{cell(r, 'send_med_us', 9, '.1f')}{cell(r, 'send_p99_us', 7, '.1f')}"
+              f"{cell(r, 'recv_med_us', 10, '.1f')}{cell(r, 'recv_p99_us', 7, '.1f')}"
+              f"{cell(r, 'lat_med_us', 11, '.1f')}{cell(r, 'lat_p99_us', 8, '.1f')}"
+              f"{cell(r, 'lat_max_us', 8, '.0f')}{cell(r, 'sustain_sent', 9, 'd')}"
+              f"{cell(r, 'sustain_lost', 6, 'd')}{cell(r, 'sustain_overrun', 8, 'd')}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -382,12 +402,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--period-us", type=int, default=1000, help="latency probe period")
     p.add_argument("--rate", type=int, default=10_000, help="sustained frames/s")
     p.add_argument("--sustain-s", type=float, default=3.0)
-    p.add_argument("--only", choices=BUSES, help="one bus only")
+    p.add_argument("--only", type=_bus_list, help=f"comma-separated buses of {', '.join(BUSES)}")
+    p.add_argument("--cpu", type=int, help="pin every worker (and its children) to this CPU")
     p.add_argument("--json", type=Path, help="write the summary and every round here")
     p.add_argument("--locks", action="store_true",
                    help="also time one lock/unlock pair of flock and a POSIX semaphore (ctypes), "
                         "and the wake floor (one-way latency through a pipe)")
     args = p.parse_args(argv)
+    if args.cpu is not None:
+        os.sched_setaffinity(0, {args.cpu})  # inherited by the worker and its reader processes
     if args.worker:
         if args.worker == "hil_shm-flock":
             from hil.can.shm_segment import HELPER_ENV
@@ -403,10 +426,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from hil.testing.netns import netns_unavailable_reason
 
-    buses = list(BUSES) if args.only is None else [args.only]
+    buses = [b for b in BUSES if b != "pipe-floor"] if args.only is None else args.only
+    if args.locks and "pipe-floor" not in buses:
+        buses.append("pipe-floor")
     if "udp_multicast" in buses and (why := netns_unavailable_reason()) is not None:
         print(f"udp_multicast skipped: {why}")
         buses.remove("udp_multicast")
+    load_start = os.getloadavg()[0]
     per_bus: dict[str, list[dict[str, Any]]] = {b: [] for b in buses}
     for k in range(args.rounds):
         for bus in buses:
@@ -425,10 +451,10 @@ def main(argv: list[str] | None = None) -> int:
               f"via ctypes {r['posix_sem_ctypes_pair_us']:.2f}; one ctypes call {r['ctypes_call_us']:.2f}, "
               f"an empty Python call {r['empty_call_us']:.2f}; a whole lock-free hil_shm send "
               f"{r['lock_free_send_us']:.2f}")
-        print(f"wake floor, a reader blocked in os.read on a pipe (µs): one-way median "
-              f"{r['pipe_lat_med_us']:.1f}, p99 {r['pipe_lat_p99_us']:.1f}, max {r['pipe_lat_max_us']:.0f}")
-    print(f"\nhost: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the end "
-          f"(shared by other engineers), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    print(f"\nhost: {os.cpu_count()} CPUs, load average {load_start:.1f} at the start, "
+          f"{os.getloadavg()[0]:.1f} at the end (shared by other engineers), "
+          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+          + ("" if args.cpu is None else f", every process pinned to CPU {args.cpu}"))
     if args.json:
         args.json.write_text(json.dumps({"summary": rows, "rounds": per_bus}, indent=2))
     return 0

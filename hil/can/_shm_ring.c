@@ -8,8 +8,9 @@
  *           and the bit-rate model's "bus free at" time is the same word;
  *   publish take the slot (k - 1) % n_slots with a CAS of its seq word to BUSY|node|k, write the
  *           body with plain stores, store seq = k with release order, then an atomic add on the
- *           header's `published` word (a full barrier, and the futex word readers sleep on) and a
- *           FUTEX_WAKE when a reader's wait flag is up.
+ *           header's `published` word (a full barrier, and the futex word readers sleep on), then
+ *           the wake-ups: FUTEX_WAKE when a reader's wait flag says FLAG_FUTEX, and one byte
+ *           written to the FIFO of each reader whose flag says FLAG_PIPE (set_wake()).
  *
  * Readers are a seqlock: load seq (acquire) == k, copy the body, acquire fence, load seq again.
  * Writers never wait for each other. The one exception is a writer whose slot is still held by a
@@ -28,8 +29,13 @@
 
 #if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__)
 #define HIL_LOCK_FREE 1
+#include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <linux/futex.h>
+#include <poll.h>
+#include <stdio.h>
+#include <stdlib.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 #else
@@ -45,6 +51,17 @@
 #define DATA_BYTES 64
 #define BUSY (1ULL << 63)
 #define LOW48 ((1ULL << 48) - 1)
+/* wait-flag values (hil/can/shm_pipe.py): how a sleeping reader wants to be woken */
+#define FLAG_FUTEX 1
+#define FLAG_PIPE 2
+#define NODE_BYTES 32
+#define FIFO_PATH_MAX 512
+
+/* a writer's cached descriptor of one node slot's wake FIFO, valid while the slot holds node_id */
+typedef struct {
+    uint64_t node_id;  /* 0: nothing cached */
+    int fd;            /* -1: open or write failed for this node_id (reader gone): never retried */
+} WakeFd;
 
 /* can.Message's slots, in this order */
 enum { F_TIMESTAMP, F_ARB, F_EXT_, F_RTR_, F_ERR_, F_FD_, F_BRS_, F_ESI_, F_CHANNEL, F_DLC, F_DATA, F_IS_RX,
@@ -64,6 +81,12 @@ typedef struct {
     uint64_t n_slots;
     uint64_t node_id;
     uint64_t busy_tag;     /* BUSY | node_index << 48 */
+    uint64_t node_index;
+    const unsigned char *nodes;   /* the node table (set_wake), NULL: no FIFO wake-ups */
+    Py_ssize_t n_nodes;
+    WakeFd *wake;                 /* n_nodes entries */
+    char fifo_prefix[FIFO_PATH_MAX];  /* "/dev/shm/hil_shm_wake.<channel>.<created_ns>." */
+    int fifo_fd;                  /* this node's own wake FIFO (set_fifo), closed by release; -1 */
     unsigned long long next_seq;  /* the next frame recv() looks at */
     int receive_own;
     int deliver_at_stamp;  /* bit-rate model: a frame is delivered once its stamp has passed */
@@ -114,7 +137,32 @@ static void ring_clear_messages(Ring *r) {
         Py_CLEAR(r->descr[i]);
 }
 
+static PyObject *ring_new(PyTypeObject *type, PyObject *args, PyObject *kwds) {
+    Ring *r = (Ring *)PyType_GenericNew(type, args, kwds);
+    if (r != NULL)
+        r->fifo_fd = -1;  /* zeroed memory would say descriptor 0 */
+    return (PyObject *)r;
+}
+
+static void ring_close_wake(Ring *r) {
+#if HIL_LOCK_FREE
+    if (r->wake != NULL) {
+        for (Py_ssize_t i = 0; i < r->n_nodes; i++)
+            if (r->wake[i].node_id && r->wake[i].fd >= 0)
+                close(r->wake[i].fd);
+        free(r->wake);
+        r->wake = NULL;
+    }
+#endif
+    r->nodes = NULL;
+    r->n_nodes = 0;
+    if (r->fifo_fd >= 0)
+        close(r->fifo_fd);
+    r->fifo_fd = -1;
+}
+
 static void ring_dealloc(Ring *r) {
+    ring_close_wake(r);
     if (r->has_view) {
         PyBuffer_Release(&r->view);
         r->has_view = 0;
@@ -130,6 +178,7 @@ static int ring_init(Ring *r, PyObject *args, PyObject *Py_UNUSED(kwds)) {
     if (!PyArg_ParseTuple(args, "OKKKKKK", &mm, &n_slots, &slots_off, &flags_off, &flags_bytes,
                           &node_index, &node_id))
         return -1;
+    ring_close_wake(r);
     if (r->has_view) {
         PyBuffer_Release(&r->view);
         r->has_view = 0;
@@ -153,7 +202,70 @@ static int ring_init(Ring *r, PyObject *args, PyObject *Py_UNUSED(kwds)) {
     r->n_slots = n_slots;
     r->node_id = node_id;
     r->busy_tag = BUSY | (node_index << 48);
+    r->node_index = node_index;
     return 0;
+}
+
+/* set_wake(nodes_off, max_nodes, fifo_prefix): turn on FIFO wake-ups of readers whose flag is
+ * FLAG_PIPE; node i's FIFO is fifo_prefix + str(node_id of table entry i) */
+static PyObject *ring_set_wake(Ring *r, PyObject *args) {
+#if HIL_LOCK_FREE
+    unsigned long long nodes_off, max_nodes;
+    const char *prefix;
+    Py_ssize_t prefix_len;
+    if (!PyArg_ParseTuple(args, "KKy#", &nodes_off, &max_nodes, &prefix, &prefix_len))
+        return NULL;
+    if (ring_check(r) < 0)
+        return NULL;
+    if (nodes_off < 128 || nodes_off % 8 || max_nodes < 1 || max_nodes > 4096
+        || (unsigned long long)r->view.len < nodes_off + max_nodes * NODE_BYTES
+        || (unsigned long long)(r->n_wait_words * 8) < max_nodes) {
+        PyErr_SetString(PyExc_ValueError, "hil_shm ring: node table does not fit the mapping");
+        return NULL;
+    }
+    if (prefix_len + 21 >= FIFO_PATH_MAX || (Py_ssize_t)strlen(prefix) != prefix_len) {
+        PyErr_Format(PyExc_ValueError, "hil_shm ring: FIFO path prefix of %zd bytes, at most %d",
+                     prefix_len, FIFO_PATH_MAX - 22);
+        return NULL;
+    }
+    ring_close_wake(r);
+    r->wake = calloc((size_t)max_nodes, sizeof(WakeFd));
+    if (r->wake == NULL)
+        return PyErr_NoMemory();
+    memcpy(r->fifo_prefix, prefix, (size_t)prefix_len + 1);
+    r->nodes = (const unsigned char *)r->view.buf + nodes_off;
+    r->n_nodes = (Py_ssize_t)max_nodes;
+    Py_RETURN_NONE;
+#else
+    (void)r;
+    (void)args;
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
+/* set_wait_flag(value): this node's wait flag, stored with a full barrier (xchg), so the ring
+ * re-check that follows cannot be satisfied before the flag is visible to writers */
+static PyObject *ring_set_wait_flag(Ring *r, PyObject *arg) {
+#if HIL_LOCK_FREE
+    long v = PyLong_AsLong(arg);
+    if (v == -1 && PyErr_Occurred())
+        return NULL;
+    if (v < 0 || v > 255) {
+        PyErr_Format(PyExc_ValueError, "hil_shm ring: wait flag %ld, expected 0 .. 255", v);
+        return NULL;
+    }
+    if (ring_check(r) < 0)
+        return NULL;
+    unsigned char *flags = (unsigned char *)r->wait_flags;
+    __atomic_exchange_n(&flags[r->node_index], (unsigned char)v, __ATOMIC_SEQ_CST);
+    Py_RETURN_NONE;
+#else
+    (void)r;
+    (void)arg;
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
 }
 
 /* configure(message_type, channel, receive_own, deliver_at_stamp): what recv() builds */
@@ -186,6 +298,7 @@ static PyObject *ring_configure(Ring *r, PyObject *args) {
 }
 
 static PyObject *ring_release(Ring *r, PyObject *Py_UNUSED(ignored)) {
+    ring_close_wake(r);
     if (r->has_view) {
         PyBuffer_Release(&r->view);
         r->has_view = 0;
@@ -194,6 +307,38 @@ static PyObject *ring_release(Ring *r, PyObject *Py_UNUSED(ignored)) {
 }
 
 #if HIL_LOCK_FREE
+/* One byte into node slot i's wake FIFO: the descriptor is opened on first use and kept while
+ * the slot holds the same node; EAGAIN (FIFO full: the reader has wake-ups pending anyway) is
+ * fine; ENOENT/ENXIO at open or EPIPE at write mean the reader is gone: dropped for that node. */
+static void pipe_wake(Ring *r, Py_ssize_t i) {
+    if (r->wake == NULL || i >= r->n_nodes)
+        return;
+    uint64_t id = __atomic_load_n((const uint64_t *)(r->nodes + (size_t)i * NODE_BYTES), __ATOMIC_RELAXED);
+    WakeFd *w = &r->wake[i];
+    if (w->node_id != id) {
+        if (w->node_id && w->fd >= 0)
+            close(w->fd);
+        w->node_id = 0;
+        w->fd = -1;
+        if (id == 0)
+            return;
+        char path[FIFO_PATH_MAX + 24];  /* prefix (checked in set_wake) + up to 20 digits */
+        snprintf(path, sizeof path, "%s%llu", r->fifo_prefix, (unsigned long long)id);
+        int fd = open(path, O_WRONLY | O_NONBLOCK | O_CLOEXEC);
+        if (fd < 0 && (errno == EMFILE || errno == ENFILE || errno == EINTR || errno == ENOMEM))
+            return;  /* our problem, not the reader's: try again at the next frame */
+        w->node_id = id;
+        w->fd = fd;
+    }
+    if (w->fd < 0)
+        return;
+    const char byte = 0;
+    if (write(w->fd, &byte, 1) < 0 && errno != EAGAIN && errno != EINTR) {
+        close(w->fd);
+        w->fd = -1;
+    }
+}
+
 /* Take slot k (0), or: 1 = a newer writer has it (our frame was lapped), 2 = held by an older
  * writer still writing (its busy word in *held). `steal` is a busy word we may replace. */
 static int take_slot(Ring *r, uint64_t k, uint64_t steal, uint64_t *held) {
@@ -232,10 +377,19 @@ static void fill_and_publish(Ring *r, uint64_t k, uint64_t stamp, uint32_t arb, 
     /* a full barrier (lock xadd) between the publish and the wait-flag loads: a reader whose
      * flag we miss finds `published` changed in FUTEX_WAIT's compare (shm_wait) */
     __atomic_fetch_add(&r->words[W_PUBLISHED], 1, __ATOMIC_SEQ_CST);
+    int futex_woken = 0;
     for (Py_ssize_t i = 0; i < r->n_wait_words; i++) {
-        if (__atomic_load_n(&r->wait_flags[i], __ATOMIC_RELAXED)) {
-            syscall(SYS_futex, (uint32_t *)&r->words[W_PUBLISHED], FUTEX_WAKE, INT_MAX, NULL, NULL, 0);
-            break;
+        if (!__atomic_load_n(&r->wait_flags[i], __ATOMIC_RELAXED))
+            continue;  /* the common case: 8 nodes awake, one load */
+        const unsigned char *flag = (const unsigned char *)&r->wait_flags[i];
+        for (int b = 0; b < 8; b++) {
+            unsigned char f = __atomic_load_n(&flag[b], __ATOMIC_RELAXED);
+            if (f == FLAG_FUTEX && !futex_woken) {
+                syscall(SYS_futex, (uint32_t *)&r->words[W_PUBLISHED], FUTEX_WAKE, INT_MAX, NULL, NULL, 0);
+                futex_woken = 1;
+            } else if (f == FLAG_PIPE) {
+                pipe_wake(r, i * 8 + b);
+            }
         }
     }
 }
@@ -465,6 +619,112 @@ static PyObject *ring_recv(Ring *r, PyObject *Py_UNUSED(ignored)) {
 #endif
 }
 
+/* set_fifo(fd): this node's own wake FIFO (opened O_RDWR | O_NONBLOCK), owned by the ring from
+ * now on: wait(FLAG_PIPE, ...) sleeps on it, release() closes it */
+static PyObject *ring_set_fifo(Ring *r, PyObject *arg) {
+#if HIL_LOCK_FREE
+    long fd = PyLong_AsLong(arg);
+    if (fd == -1 && PyErr_Occurred())
+        return NULL;
+    if (fd < 0 || fd > INT_MAX) {
+        PyErr_Format(PyExc_ValueError, "hil_shm ring: FIFO descriptor %ld", fd);
+        return NULL;
+    }
+    if (ring_check(r) < 0)
+        return NULL;
+    if (r->fifo_fd >= 0)
+        close(r->fifo_fd);
+    r->fifo_fd = (int)fd;
+    Py_RETURN_NONE;
+#else
+    (void)r;
+    (void)arg;
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
+/* wait(flag, timeout_s): sleep until a writer wakes this node, then recv(). One call for what
+ * the Python wait loop did, so the reader's path from its wake-up to the frame is short:
+ *   raise the wait flag to `flag` with a full barrier (xchg); re-check the ring (a frame
+ *   published before the flag was visible is found here: docs/hil_shm.md, "No lost wake-up");
+ *   sleep, the GIL released, in ppoll() on the FIFO (FLAG_PIPE) or FUTEX_WAIT on `published`
+ *   (FLAG_FUTEX) for at most timeout_s; drain the FIFO; lower the flag; recv().
+ * Returns what recv() returns; None on a timeout or a spurious wake-up (the caller loops). A
+ * frame claimed but not yet published (status -2) before the sleep is slept on: its publish
+ * wakes us. Raises ValueError when the ring was released (bus shut down) during the sleep. */
+static PyObject *ring_wait(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
+#if HIL_LOCK_FREE
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "wait(flag, timeout_s)");
+        return NULL;
+    }
+    long flag = PyLong_AsLong(args[0]);
+    double timeout_s = PyFloat_AsDouble(args[1]);
+    if (PyErr_Occurred())
+        return NULL;
+    if (ring_check(r) < 0)
+        return NULL;
+    if (flag != FLAG_PIPE && flag != FLAG_FUTEX) {
+        PyErr_Format(PyExc_ValueError, "hil_shm ring: wait flag %ld, expected %d (pipe) or %d (futex)",
+                     flag, FLAG_PIPE, FLAG_FUTEX);
+        return NULL;
+    }
+    if (flag == FLAG_PIPE && r->fifo_fd < 0) {
+        PyErr_SetString(PyExc_RuntimeError, "hil_shm ring: wait for the pipe needs set_fifo() first");
+        return NULL;
+    }
+    if (timeout_s < 0)
+        timeout_s = 0;
+    unsigned char *flags = (unsigned char *)r->wait_flags;
+    uint32_t *futex_word = (uint32_t *)&r->words[W_PUBLISHED];  /* low 32 bits, little-endian */
+    uint32_t expected = __atomic_load_n(futex_word, __ATOMIC_ACQUIRE);
+    __atomic_exchange_n(&flags[r->node_index], (unsigned char)flag, __ATOMIC_SEQ_CST);
+    PyObject *got = ring_recv(r, NULL);
+    if (got == NULL) {
+        __atomic_store_n(&flags[r->node_index], 0, __ATOMIC_RELEASE);
+        return NULL;
+    }
+    int pending = got != NULL && PyTuple_Check(got) && PyTuple_GET_SIZE(got) == 3
+                  && PyLong_AsLong(PyTuple_GET_ITEM(got, 0)) == -2;
+    if (got != Py_None && !pending) {
+        __atomic_store_n(&flags[r->node_index], 0, __ATOMIC_RELEASE);
+        return got;
+    }
+    Py_DECREF(got);
+    struct timespec ts;
+    ts.tv_sec = (time_t)timeout_s;
+    ts.tv_nsec = (long)((timeout_s - (double)ts.tv_sec) * 1e9);
+    int fd = r->fifo_fd;
+    int woken = 0;
+    Py_BEGIN_ALLOW_THREADS
+    if (flag == FLAG_PIPE) {
+        struct pollfd pfd = {.fd = fd, .events = POLLIN, .revents = 0};
+        woken = ppoll(&pfd, 1, &ts, NULL) > 0;
+    } else {
+        syscall(SYS_futex, futex_word, FUTEX_WAIT, expected, &ts, NULL, 0);
+    }
+    Py_END_ALLOW_THREADS
+    if (!r->has_view) {  /* shut down by another thread meanwhile: the mapping may be gone */
+        PyErr_SetString(PyExc_ValueError, "hil_shm ring released (bus shut down)");
+        return NULL;
+    }
+    if (woken) {  /* with the GIL: release() closes the descriptor under it, so it is still ours */
+        char buf[64];
+        while (read(fd, buf, sizeof buf) == (ssize_t)sizeof buf) {
+        }
+    }
+    __atomic_store_n(&flags[r->node_index], 0, __ATOMIC_RELEASE);
+    return ring_recv(r, NULL);
+#else
+    (void)r;
+    (void)args;
+    (void)nargs;
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
 static PyMemberDef ring_members[] = {
     {"next_seq", T_ULONGLONG, offsetof(Ring, next_seq), 0, "the next frame recv() looks at"},
     {NULL, 0, 0, 0, NULL},
@@ -479,7 +739,18 @@ static PyMethodDef ring_methods[] = {
      "send(arbitration_id, flags, dlc, data, wire_ns): claim, stamp, publish; see the module source"},
     {"send_claimed", (PyCFunction)(void (*)(void))ring_send_claimed, METH_FASTCALL,
      "send_claimed(k, stamp, steal_word, arbitration_id, flags, dlc, data): finish a held claim"},
-    {"release", (PyCFunction)ring_release, METH_NOARGS, "drop the buffer on the mapping"},
+    {"set_wake", (PyCFunction)ring_set_wake, METH_VARARGS,
+     "set_wake(nodes_off, max_nodes, fifo_prefix): write one byte to the FIFO of each reader whose "
+     "wait flag is 2 after every publish"},
+    {"set_wait_flag", (PyCFunction)ring_set_wait_flag, METH_O,
+     "set_wait_flag(value): this node's wait flag, stored with a full barrier"},
+    {"set_fifo", (PyCFunction)ring_set_fifo, METH_O,
+     "set_fifo(fd): this node's wake FIFO, owned (and closed by release()) by the ring from now on"},
+    {"wait", (PyCFunction)(void (*)(void))ring_wait, METH_FASTCALL,
+     "wait(flag, timeout_s): raise the wait flag, re-check, sleep on the FIFO (2) or the futex (1), "
+     "recv(); None on a timeout or spurious wake-up"},
+    {"release", (PyCFunction)ring_release, METH_NOARGS,
+     "drop the buffer on the mapping and close the cached wake FIFO descriptors"},
     {NULL, NULL, 0, NULL},
 };
 
@@ -490,16 +761,33 @@ static PyTypeObject RingType = {
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_doc = "Ring(mm, n_slots, slots_off, flags_off, flags_bytes, node_index, node_id): one node's "
               "lock-free access to a hil_shm segment",
-    .tp_new = PyType_GenericNew,
+    .tp_new = ring_new,
     .tp_init = (initproc)ring_init,
     .tp_dealloc = (destructor)ring_dealloc,
     .tp_methods = ring_methods,
     .tp_members = ring_members,
 };
 
+/* full_fence(): a sequentially consistent fence (mfence on x86-64), for the pure-Python paths
+ * that store a wait flag and then re-check the ring (hil/can/shm_pipe.py) */
+static PyObject *full_fence(PyObject *Py_UNUSED(mod), PyObject *Py_UNUSED(ignored)) {
+#if defined(__GNUC__)
+    __atomic_thread_fence(__ATOMIC_SEQ_CST);
+    Py_RETURN_TRUE;
+#else
+    Py_RETURN_FALSE;  /* no fence here: the caller falls back to a syscall's barrier */
+#endif
+}
+
+static PyMethodDef module_methods[] = {
+    {"full_fence", full_fence, METH_NOARGS,
+     "full_fence(): a sequentially consistent memory fence; False where none is compiled in"},
+    {NULL, NULL, 0, NULL},
+};
+
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "hil.can._shm_ring",
-    "Lock-free writer and seqlock reader of hil_shm segments (see _shm_ring.c).", -1, NULL,
+    "Lock-free writer and seqlock reader of hil_shm segments (see _shm_ring.c).", -1, module_methods,
     NULL, NULL, NULL, NULL,
 };
 

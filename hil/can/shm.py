@@ -31,9 +31,10 @@ It behaves like one CAN bus:
   unlinked when the last node shuts down, and one left by crashed runs (every registered pid
   dead) is reinitialised by the next attach.
 
-``recv(timeout)`` sleeps without burning a core. On Linux (x86-64, aarch64) it sleeps in
-``FUTEX_WAIT`` on the segment's sequence word and the writer of the next frame wakes it
-(:mod:`hil.can.shm_wait`); elsewhere, with ``wait="poll"`` or with the bit-rate model it
+``recv(timeout)`` sleeps without burning a core, woken by the writer of the next frame. By
+default (``wait="pipe"``) it sleeps in ``poll(2)`` on a FIFO of its own, to which writers write a
+byte (:mod:`hil.can.shm_pipe`); with ``wait="futex"`` in ``FUTEX_WAIT`` on the segment's
+``published`` word (:mod:`hil.can.shm_wait`); with ``wait="poll"`` or the bit-rate model it
 sleep-polls every ``poll_interval_s`` (20 µs; the thread's timer slack is set to 1 ns on Linux so
 those sleeps are short), and after ``idle_after_s`` without a frame every ``idle_poll_interval_s``.
 """
@@ -52,6 +53,7 @@ import can
 from can import BusState, CanProtocol, Message
 
 from hil.can.shm_flock import F_BRS, F_ERR, F_ESI, F_EXT, F_FD, F_RTR, poll_flock, send_flock
+from hil.can.shm_pipe import FLAG_FUTEX, FLAG_PIPE, pipe_available, wait_pipe
 from hil.can.shm_segment import (
     DATA_BYTES,
     W_BUS_BUSY_NS,
@@ -62,7 +64,7 @@ from hil.can.shm_segment import (
     list_channels,
 )
 from hil.can.shm_stall import frame_missing, send_held
-from hil.can.shm_wait import precise_sleeps, sleep_poll, wait_futex
+from hil.can.shm_wait import CHUNK_S, precise_sleeps, sleep_poll, wait_futex
 from hil.can.shm_wire import wire_time_ns
 
 LOG = logging.getLogger(__name__)
@@ -72,6 +74,12 @@ _BUS_LOG = logging.getLogger("can.bus")
 _now_ns = time.monotonic_ns
 
 DEFAULT_CHANNEL = "shm0"
+#: the ways :meth:`ShmBus.recv` can wait (``wait=``); "auto" picks the first available of
+#: :data:`AUTO_ORDER` (no bit-rate model)
+WAIT_MODES = ("auto", "pipe", "futex", "poll")
+#: what ``wait="auto"`` prefers, best first: the pipe measured about half the futex's one-way
+#: latency side by side (docs/hil_shm.md, "Measured")
+AUTO_ORDER = ("pipe", "futex")
 
 #: every open bus of this process, so a fork() child can disown its copies
 _OPEN_BUSES: weakref.WeakSet[ShmBus] = weakref.WeakSet()
@@ -114,8 +122,10 @@ class ShmBus(can.BusABC):
     :param max_nodes: node-table size when this node creates the segment (default 64).
     :param fd: False makes :meth:`send` refuse FD frames (a classic controller); receiving is
         unaffected. Default True.
-    :param wait: how :meth:`recv` waits: ``"futex"`` (woken by the writer; Linux), ``"poll"``
-        (sleep-poll), ``"auto"`` (default: futex where available and no bit-rate model).
+    :param wait: how :meth:`recv` waits: ``"pipe"`` (in ``poll(2)`` on this node's FIFO, woken by
+        a byte from the writer), ``"futex"`` (in ``FUTEX_WAIT``, woken by the writer; Linux),
+        ``"poll"`` (sleep-poll), ``"auto"`` (default: pipe, else futex, where available and
+        without the bit-rate model, else poll). :attr:`wait_mode` says which one runs.
     :param poll_interval_s: sleep between polls while :meth:`recv` waits (``wait="poll"``).
     :param idle_poll_interval_s: the longer sleep after ``idle_after_s`` without any frame.
     :param bitrate: turns on the bit-rate model (bit/s; None joins the live segment's, 0 = off):
@@ -158,8 +168,8 @@ class ShmBus(can.BusABC):
         if not 0 <= poll_interval_s <= idle_poll_interval_s:
             raise ValueError(f"hil_shm poll_interval_s {poll_interval_s}: expected 0 .. "
                              f"idle_poll_interval_s ({idle_poll_interval_s})")
-        if wait not in ("auto", "futex", "poll"):
-            raise ValueError(f"hil_shm wait {wait!r}: expected 'auto', 'futex' or 'poll'")
+        if wait not in WAIT_MODES:
+            raise ValueError(f"hil_shm wait {wait!r}: expected 'auto', 'pipe', 'futex' or 'poll'")
         self._seg = Segment(name, ring_size, max_nodes, bitrate, data_bitrate)
         self._finalizer = weakref.finalize(self, self._seg.detach)
         self._forked = False
@@ -194,12 +204,21 @@ class ShmBus(can.BusABC):
         self._bitrate = self._seg.bitrate
         self._data_bitrate = self._seg.data_bitrate or self._bitrate
         self._tx_queue_ns = int(tx_queue_s * 1e9)
-        if wait == "futex" and (self._seg.futex is None or self._bitrate):
+        available = {"pipe": pipe_available(), "futex": self._seg.futex is not None, "poll": True}
+        if wait in ("pipe", "futex") and (not available[wait] or self._bitrate):
             self._seg.detach()
-            raise ValueError("hil_shm wait='futex': needs Linux futexes and no bit-rate model")
-        # futex sleeps are woken by the writer; the bit-rate model delivers frames at their end
-        # time, which needs a clock, not a wake-up, so it polls
-        self._futex = None if wait == "poll" or self._bitrate else self._seg.futex
+            need = "FIFOs and poll(2)" if wait == "pipe" else "Linux futexes"
+            raise ValueError(f"hil_shm wait={wait!r}: needs {need} and no bit-rate model")
+        if wait == "auto":
+            # the bit-rate model delivers frames at their end time, which needs a clock, not a
+            # wake-up, so it polls
+            wait = "poll" if self._bitrate else next(m for m in (*AUTO_ORDER, "poll") if available[m])
+        #: how recv() waits here: "pipe", "futex" or "poll" (``wait="auto"`` resolved)
+        self.wait_mode: str = wait
+        self._futex = self._seg.futex if wait == "futex" else None
+        # lock-free ring: raise the flag, re-check, sleep, drain and receive in one C call
+        self._wait_flag = FLAG_PIPE if wait == "pipe" else FLAG_FUTEX
+        self._ring_wait = None if self._ring is None or wait == "poll" else self._ring.wait
         self._load_mark = (time.monotonic_ns(), self._u64[W_BUS_BUSY_NS])
         # frames published before we attached are not ours to see (a node joining a running bus)
         self._next_seq = self._u64[W_WRITE_SEQ] + 1
@@ -314,7 +333,7 @@ class ShmBus(can.BusABC):
             except (ValueError, TypeError) as err:  # released by shutdown() in another thread
                 raise self._closed_error() from err
             if msg is not None and (self._filters is None or self._matches_filters(msg)):
-                if self._futex is None:
+                if self.wait_mode == "poll":
                     self._last_frame_s = time.monotonic()
                 if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
                     _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
@@ -330,8 +349,13 @@ class ShmBus(can.BusABC):
                 if msg is not None:
                     self._last_frame_s = time.monotonic()
                 return msg, False
-            if self._futex is not None:
-                msg = wait_futex(self._poll, self._futex, self._seg.set_waiting, self._expected_word,
+            if self._ring_wait is not None:
+                msg = self._wait_ring(timeout)
+            elif self.wait_mode == "pipe":
+                msg = wait_pipe(self._poll, self._seg.open_wake_fifo(), self._seg.raise_flag, timeout,
+                                lambda: not self._is_shutdown)
+            elif self._futex is not None:
+                msg = wait_futex(self._poll, self._futex, self._set_futex_flag, self._expected_word,
                                  timeout, lambda: not self._is_shutdown)
             else:
                 msg = sleep_poll(self._poll, timeout, self._nap_s)
@@ -342,6 +366,33 @@ class ShmBus(can.BusABC):
             if self._is_shutdown:
                 raise self._closed_error() from err
             raise
+
+    def _wait_ring(self, timeout: float | None) -> Message | None:
+        """Lock-free ring, pipe or futex: sleep in ``Ring.wait`` (C) until a frame for this node
+        arrives or ``timeout`` passes (None: never), each sleep capped at ``CHUNK_S``."""
+        if self._wait_flag == FLAG_PIPE:
+            self._seg.open_wake_fifo()  # once: created on this node's first sleep
+        wait, flag = self._ring_wait, self._wait_flag
+        assert wait is not None
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            left = CHUNK_S if deadline is None else deadline - time.monotonic()
+            if left <= 0:
+                return None
+            got = wait(flag, left if left < CHUNK_S else CHUNK_S)
+            if got is None:  # a timeout or a spurious wake-up
+                continue
+            if got.__class__ is tuple:  # a status of frame next_seq (see _poll)
+                if frame_missing(self, got):
+                    msg = self._poll()
+                    if msg is not None:
+                        return msg
+                continue
+            self.stats.frames_received += 1
+            return got
+
+    def _set_futex_flag(self, waiting: bool) -> None:
+        self._seg.set_waiting(FLAG_FUTEX if waiting else 0)
 
     def _expected_word(self) -> int:
         return self._u64[W_PUBLISHED] & 0xFFFFFFFF  # the futex is published's low 32 bits

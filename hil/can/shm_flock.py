@@ -67,9 +67,18 @@ def send_flock(bus: ShmBus, msg: Message, flags: int, length: int, wire_ns: int)
             _flock(fd, _LOCK_UN)
     # after the unlock: its locked instructions make our published store visible before we
     # look at the wait flags (x86-64 TSO), so a reader that raised its flag too late for us
-    # to see finds the new published in FUTEX_WAIT and does not sleep (hil.can.shm_wait)
-    if bus._futex_wake is not None and bus._mm.find(b"\x01", bus._flags_off, bus._slots_off) >= 0:
+    # to see finds the new published in FUTEX_WAIT and does not sleep (hil.can.shm_wait), or
+    # the new write_seq in its re-check after its own barrier (hil.can.shm_pipe)
+    mm, lo, hi = bus._mm, bus._flags_off, bus._slots_off
+    if bus._futex_wake is not None and mm.find(b"\x01", lo, hi) >= 0:  # FLAG_FUTEX
         bus._futex_wake()
+    waker = bus._seg.pipe_waker
+    i = mm.find(b"\x02", lo, hi)  # FLAG_PIPE: one byte to each such reader's FIFO
+    if i >= 0 and waker is not None:
+        with bus._send_lock:  # the waker's descriptor cache is not for two threads at once
+            while i >= 0:
+                waker.wake(i - lo)
+                i = mm.find(b"\x02", i + 1, hi)
     bus.stats.frames_sent += 1
 
 

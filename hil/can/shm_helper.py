@@ -52,3 +52,15 @@ def warn_memory_ordering() -> None:
         logging.getLogger("hil.can.shm").warning(
             "hil_shm on %s: the lock-free read path relies on x86-64 store ordering; a reader may "
             "see a torn frame here", platform.machine())
+
+
+_fence = getattr(_shm_ring, "full_fence", None)  # None: not built, or built before it existed
+
+
+def full_fence() -> bool:
+    """A sequentially consistent memory fence from the compiled module (also where its lock-free
+    ring is off), for the Python paths that store a wait flag and then re-check the ring.
+
+    :returns: False where the module (or its fence) is missing: the caller needs another barrier.
+    """
+    return bool(_fence()) if _fence is not None else False

@@ -19,7 +19,9 @@ Layout (native byte order and alignment; the segment never leaves the host)::
                  96  u64 writers     (WRITERS_LOCK_FREE or WRITERS_FLOCK: how writers exclude)
     offset 128  node table, max_nodes × NODE_BYTES = 32
                   u64 node_id (0 = free) | u32 pid | u32 reserved | u64 start_ticks | u64 attach_ns
-    then        wait flags, max_nodes bytes (padded to 8): 1 while node i sleeps in FUTEX_WAIT
+    then        wait flags, max_nodes bytes (padded to 8): how node i wants to be woken while it
+                  sleeps: 0 awake, 1 FUTEX_WAKE on ``published``, 2 a byte to its wake FIFO
+                  ``/dev/shm/hil_shm_wake.<channel>.<created_ns>.<node_id>`` (hil.can.shm_pipe)
     then        ring, n_slots × SLOT_BYTES = 96
                   u64 seq (frame k lives in slot (k-1) % n_slots; see below while being written)
                   u64 timestamp_ns (CLOCK_MONOTONIC) | u64 sender node_id | u32 arbitration_id
@@ -52,7 +54,8 @@ from typing import Any
 
 import can
 
-from hil.can.shm_helper import HELPER_ENV, helper_status, lock_free_helper, warn_memory_ordering
+from hil.can.shm_helper import HELPER_ENV, full_fence, helper_status, lock_free_helper, warn_memory_ordering
+from hil.can.shm_pipe import PipeWaker, WakeFifo, fifo_path, fifo_prefix, remove_fifos
 from hil.can.shm_wait import futex_for
 
 #: where Linux keeps POSIX shared memory (tmpfs); segments are plain files in it
@@ -250,18 +253,26 @@ class Segment:
                 f"process cannot write that way ({helper_status()}); reinstall hil where a C compiler "
                 f"is present (pip install -e .), or set {HELPER_ENV}=0 for every node of the channel")
         self.node_id = self._register()
+        self.created_ns = self.u64[W_CREATED_NS]  # names this segment's wake FIFOs
+        self.wake_fifo: WakeFifo | None = None  # made on this node's first wait="pipe" sleep
         self.ring: Any = None
+        self.pipe_waker: PipeWaker | None = None
+        prefix = fifo_prefix(SHM_DIR, self.channel, self.created_ns)
         if self.writers == WRITERS_LOCK_FREE:
             assert helper is not None
             self.ring = helper.Ring(self.mm, self.n_slots, self.slots_off,
                                     self.flags_off, _flags_bytes(self.max_nodes), self.node_index,
                                     self.node_id)
+            self.ring.set_wake(self.nodes_off, self.max_nodes, os.fsencode(prefix))
+        else:
+            self.pipe_waker = PipeWaker(self.mm, self.nodes_off, prefix)
 
     def _initialise(self, n_slots: int, max_nodes: int, bitrate: int, data_bitrate: int) -> None:
         size = segment_bytes(n_slots, max_nodes)
         old = os.pread(self.fd, 8, W_GENERATION * 8)
         generation = struct.unpack("@Q", old)[0] if len(old) == 8 else 0
         os.ftruncate(self.fd, 0)  # zero everything: ring seq 0, node table free
+        remove_fifos(SHM_DIR, self.channel)  # every node of the old segment is dead
         os.ftruncate(self.fd, size)
         os.pwrite(self.fd, HDR_GEOMETRY.pack(MAGIC, VERSION, HEADER_BYTES, n_slots, SLOT_BYTES,
                                               max_nodes, NODE_BYTES, bitrate, data_bitrate), 0)
@@ -288,6 +299,8 @@ class Segment:
     def _unmap(self) -> None:
         if getattr(self, "ring", None) is not None:
             self.ring.release()
+        if getattr(self, "pipe_waker", None) is not None:
+            self.pipe_waker.close()  # type: ignore[union-attr]
         if self.futex is not None:
             self.futex.release()
         self.u64.release()
@@ -303,24 +316,55 @@ class Segment:
         return out
 
     def _reclaim_dead(self) -> int:
-        """Free the entries (and wait flags) of dead processes (lock held); returns how many
-        live ones remain. A node killed in its sleep thus stops costing writers a wake-up."""
+        """Free the entries (and wait flags, and wake FIFOs) of dead processes (lock held);
+        returns how many live ones remain. A node killed in its sleep thus stops costing writers
+        a wake-up."""
         live = 0
-        for i, _node, pid, start, _attach in self._nodes():
+        created_ns = self.u64[W_CREATED_NS]
+        for i, node, pid, start, _attach in self._nodes():
             if process_alive(pid, start):
                 live += 1
             else:
                 NODE.pack_into(self.mm, self.nodes_off + i * NODE_BYTES, 0, 0, 0, 0, 0)
                 self.mm[self.flags_off + i] = 0
+                fifo_path(SHM_DIR, self.channel, created_ns, node).unlink(missing_ok=True)
         return live
 
-    def set_waiting(self, waiting: bool) -> None:
-        """Raise (or lower) this node's wait flag: only this node writes it, so no lock."""
-        self.mm[self.flags_off + self.node_index] = 1 if waiting else 0
+    def set_waiting(self, flag: int) -> None:
+        """Set this node's wait flag (0 awake, 1 futex, 2 pipe; hil.can.shm_pipe): only this
+        node writes it, so no lock. A plain store: the futex path's barrier is the kernel's."""
+        self.mm[self.flags_off + self.node_index] = int(flag)
+
+    def raise_flag(self, flag: int) -> None:
+        """Set this node's wait flag followed by a full barrier, so a ring re-check after it
+        cannot pass before writers can see the flag (the pipe wait has no kernel compare to lean
+        on). Lock-free ring: one ``xchg``; else a store and the compiled ``mfence``; without the
+        compiled module a store and a non-blocking read of our FIFO, a syscall whose pipe mutex
+        is a locked instruction (an assumption about Linux, see docs/hil_shm.md, Limits)."""
+        if self.ring is not None:
+            self.ring.set_wait_flag(flag)
+            return
+        self.mm[self.flags_off + self.node_index] = int(flag)
+        if not full_fence() and self.wake_fifo is not None:
+            self.wake_fifo.drain()
+
+    def open_wake_fifo(self) -> WakeFifo:
+        """This node's wake FIFO, created on first use (hil.can.shm_pipe).
+
+        :raises OSError: when it cannot be created.
+        """
+        if self.wake_fifo is None:
+            fifo = WakeFifo(fifo_path(SHM_DIR, self.channel, self.created_ns, self.node_id))
+            if self.ring is not None:  # the ring sleeps on it (Ring.wait) and closes it at release
+                self.ring.set_fifo(fifo.fd)
+                fifo.fd = -1
+            self.wake_fifo = fifo
+        return self.wake_fifo
 
     def waiting_nodes(self) -> int:
-        """How many nodes have their wait flag up now."""
-        return self.mm[self.flags_off:self.slots_off].count(1)
+        """How many nodes have their wait flag up now (either kind)."""
+        flags = self.mm[self.flags_off:self.slots_off]
+        return len(flags) - flags.count(0)
 
     def _register(self) -> int:
         used = {i for i, *_ in self._nodes()}
@@ -368,6 +412,8 @@ class Segment:
         unlinked = False
         try:
             self.lock()
+            if self.wake_fifo is not None:  # before our entry goes: no writer opens it anew
+                self.wake_fifo.close(unlink=True)
             for i, node_id, *_ in self._nodes():
                 if node_id == self.node_id:
                     NODE.pack_into(self.mm, self.nodes_off + i * NODE_BYTES, 0, 0, 0, 0, 0)
@@ -377,6 +423,9 @@ class Segment:
                     if os.stat(self.path).st_ino == os.fstat(self.fd).st_ino:
                         os.unlink(self.path)
                         unlinked = True
+                        # this segment's leftovers of crashes (another file of the channel may
+                        # already be live beside it: its FIFOs have another created_ns)
+                        remove_fifos(SHM_DIR, self.channel, lambda ns, _n: ns != self.created_ns)
                 except FileNotFoundError:
                     pass
         finally:
@@ -387,6 +436,8 @@ class Segment:
         """Unmap and close without touching the node table (the lock goes with the fd)."""
         if self.fd < 0:
             return
+        if getattr(self, "wake_fifo", None) is not None:
+            self.wake_fifo.close(unlink=False)  # type: ignore[union-attr]
         if hasattr(self, "mm"):
             try:
                 self._unmap()

@@ -2,8 +2,9 @@
 fresh hil_shm channel name per test, and no hil_shm segment may leak.
 
 Like python-can's own conftest asserting that no virtual channel outlives a test: a test that
-leaves a ``/dev/shm/hil_shm.<its channel>*`` file behind (a bus not shut down, a child not cleaned
-up) fails. Only the test's own names are checked: other runs share ``/dev/shm``.
+leaves a ``/dev/shm/hil_shm.<its channel>*`` segment or a ``/dev/shm/hil_shm_wake.<its channel>*``
+wake FIFO behind (a bus not shut down, a child not cleaned up) fails. Only the test's own names
+are checked: other runs share ``/dev/shm``.
 """
 
 from __future__ import annotations
@@ -31,15 +32,24 @@ def pytest_ignore_collect(collection_path: os.PathLike[str], config: pytest.Conf
 def channel() -> Iterator[str]:
     """A channel name no other test uses; the test fails if it leaves a segment of that name
     (or ``name-suffix``) behind."""
-    from hil.can.shm_segment import list_channels, segment_path
+    from hil.can.shm_pipe import list_fifos
+    from hil.can.shm_segment import SHM_DIR, list_channels, segment_path
 
     name = f"t-{uuid.uuid4().hex[:16]}"
     yield name
-    leaked = [ch for ch in list_channels() if ch == name or ch.startswith(name + "-")]
+
+    def ours(ch: str) -> bool:
+        return ch == name or ch.startswith(name + "-")
+
+    leaked = [ch for ch in list_channels() if ours(ch)]
     for ch in leaked:
         segment_path(ch).unlink(missing_ok=True)
-    if leaked:
-        pytest.fail(f"hil_shm segments leaked by this test: {leaked}")
+    fifos = [path for ch, _ns, _node, path in list_fifos(SHM_DIR) if ours(ch)]
+    for path in fifos:
+        path.unlink(missing_ok=True)
+    if leaked or fifos:
+        pytest.fail(f"hil_shm segments leaked by this test: {leaked}, wake FIFOs: "
+                    f"{[p.name for p in fifos]}")
 
 
 @pytest.fixture(params=["lock-free", "flock"])

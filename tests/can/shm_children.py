@@ -52,9 +52,40 @@ def attach_send_exit(channel: str, shutdown: bool) -> None:
         bus.shutdown()
 
 
-def sleeper(channel: str, ready: Any) -> None:
+def sleeper(channel: str, ready: Any, wait: str = "auto") -> None:
     """Attach and wait in recv for ever (killed by the test while asleep)."""
-    bus = can.Bus(interface="hil_shm", channel=channel)
+    bus = can.Bus(interface="hil_shm", channel=channel, wait=wait)
     ready.set()
     while True:
         bus.recv(None)
+
+
+def ponger(channel: str, wait: str, chunk_s: float, n_rounds: int, ready: Any) -> None:
+    """Attach with ``wait``, every sleep capped at ``chunk_s``; answer each of ``n_rounds`` pings
+    with a pong carrying its data, after a short spin that varies from round to round (so the
+    pongs land at different points of the pinger's way into its sleep)."""
+    import hil.can.shm
+    import hil.can.shm_pipe
+    import hil.can.shm_wait
+
+    for mod in (hil.can.shm, hil.can.shm_pipe, hil.can.shm_wait):
+        mod.CHUNK_S = chunk_s  # type: ignore[attr-defined]
+    with can.Bus(interface="hil_shm", channel=channel, wait=wait) as bus:
+        ready.set()
+        for k in range(n_rounds):
+            msg = bus.recv(timeout=4 * chunk_s)
+            if msg is None:
+                return  # the pinger sees the silence and names the round
+            t_end = time.perf_counter_ns() + (k * 5 % 71) * 1_000
+            while time.perf_counter_ns() < t_end:
+                pass
+            bus.send(can.Message(arbitration_id=0x200, is_extended_id=False, data=msg.data))
+
+
+def wait_once_and_die(channel: str, wait: str) -> None:
+    """Attach, wait in recv once (a pipe waiter creates its wake FIFO), leave without clean-up."""
+    import os
+
+    bus = can.Bus(interface="hil_shm", channel=channel, wait=wait)
+    bus.recv(0.01)
+    os._exit(0)

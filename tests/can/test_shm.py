@@ -17,7 +17,7 @@ import time
 import can
 import pytest
 
-from hil.can.shm import ShmBus
+from hil.can.shm import AUTO_ORDER, ShmBus
 from hil.can.shm_segment import W_GENERATION, W_WRITE_SEQ, list_channels, segment_path
 
 #: every test here runs with both kinds of writers (tests/can/conftest.py)
@@ -108,12 +108,12 @@ def test_recv_timeout_returns_none_after_the_timeout(channel: str) -> None:
         assert bus.recv(timeout=0) is None
 
 
-@pytest.mark.parametrize("wait", ["auto", "poll"])
+@pytest.mark.parametrize("wait", ["auto", "pipe", "futex", "poll"])
 def test_recv_waits_for_a_frame_sent_later(channel: str, wait: str) -> None:
     import threading
 
     with ShmBus(channel) as tx, ShmBus(channel, wait=wait) as rx:
-        assert (rx._futex is not None) == (wait == "auto")
+        assert rx.wait_mode == (AUTO_ORDER[0] if wait == "auto" else wait)
         timer = threading.Timer(0.05, lambda: tx.send(can.Message(arbitration_id=7)))
         timer.start()
         msg = rx.recv(timeout=5.0)
@@ -123,10 +123,15 @@ def test_recv_waits_for_a_frame_sent_later(channel: str, wait: str) -> None:
 
 
 def test_wait_mode_is_checked(channel: str) -> None:
-    with pytest.raises(ValueError, match="hil_shm wait 'spin': expected 'auto', 'futex' or 'poll'"):
+    with pytest.raises(ValueError) as err:
         ShmBus(channel, wait="spin")
-    with pytest.raises(ValueError, match="no bit-rate model"):
-        ShmBus(channel, wait="futex", bitrate=500_000)
+    assert str(err.value) == "hil_shm wait 'spin': expected 'auto', 'pipe', 'futex' or 'poll'"
+    for wait, need in (("futex", "Linux futexes"), ("pipe", "FIFOs and poll(2)")):
+        with pytest.raises(ValueError) as err:
+            ShmBus(channel, wait=wait, bitrate=500_000)
+        assert str(err.value) == f"hil_shm wait={wait!r}: needs {need} and no bit-rate model"
+    with ShmBus(channel, bitrate=500_000) as bus:
+        assert bus.wait_mode == "poll"  # auto: the bit-rate model delivers by the clock
 
 
 def test_last_shutdown_removes_the_segment_and_shutdown_is_idempotent(channel: str) -> None:
