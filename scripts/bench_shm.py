@@ -13,7 +13,9 @@ rounds, and the worst max):
 
 ``hil_shm`` uses the compiled lock-free ring where it is built (``hil.can._shm_ring``) and its
 default ``wait="auto"``; ``hil_shm-pipe`` and ``hil_shm-futex`` force the reader's wake-up (a byte
-to its FIFO, or ``FUTEX_WAKE``), ``hil_shm-poll`` is ``wait="poll"`` (20 µs sleeps);
+to its FIFO, or ``FUTEX_WAKE``; both sleep in one C call, ``Ring.wait``), ``hil_shm-futex-py`` is
+the futex wait of before that call (the wait loop in Python, ``hil.can.shm_wait.wait_futex``, as
+flock segments still do), ``hil_shm-poll`` is ``wait="poll"`` (20 µs sleeps);
 ``hil_shm-flock`` is the pure-Python fallback (``HIL_SHM_LOCK_FREE=0``: writers take ``flock``).
 ``pipe-floor`` is the host's wake floor: the same one-way probe through a plain pipe, the reader
 blocked in ``os.read`` (latency only). ``--locks`` adds what one lock/unlock pair of each candidate
@@ -51,8 +53,8 @@ sys.path.insert(0, str(ROOT))
 BURST = 10
 #: hil_shm (lock-free ring, wait="auto"), its wait modes forced, hil_shm-flock (the fallback's
 #: flock writers), python-can's udp_multicast, and the wake floor of a plain pipe
-BUSES = ("hil_shm", "hil_shm-pipe", "hil_shm-futex", "hil_shm-poll", "hil_shm-flock", "udp_multicast",
-         "pipe-floor")
+BUSES = ("hil_shm", "hil_shm-pipe", "hil_shm-futex", "hil_shm-futex-py", "hil_shm-poll", "hil_shm-flock",
+         "udp_multicast", "pipe-floor")
 
 
 def _bus_list(text: str) -> list[str]:
@@ -71,6 +73,10 @@ def _pct(values: list[float], q: float) -> float:
 def _open(interface: str, channel: str) -> can.BusABC:
     if interface in ("hil_shm-poll", "hil_shm-pipe", "hil_shm-futex"):  # a wait mode forced
         return can.Bus(interface="hil_shm", channel=channel, wait=interface.split("-")[1])
+    if interface == "hil_shm-futex-py":  # the Python wait loop (a private switch, for this A/B only)
+        bus = can.Bus(interface="hil_shm", channel=channel, wait="futex")
+        bus._ring_wait = None  # type: ignore[attr-defined]
+        return bus
     if interface == "hil_shm-flock":  # the worker set HIL_SHM_LOCK_FREE=0 (inherited by its children)
         return can.Bus(interface="hil_shm", channel=channel)
     return can.Bus(interface=interface, channel=channel)
@@ -198,11 +204,15 @@ def measure_latency(interface: str, channel: str, n: int, period_us: int) -> dic
         _precise_timers()
         time.sleep(0.1)
         t_next = time.perf_counter_ns()
+        send_us = []  # each send finds the reader asleep: the wake-up's cost to the writer
         for _ in range(n):
             t_next += period_us * 1000
             _sleep_until_ns(t_next)
-            tx.send(can.Message(arbitration_id=0x10, is_extended_id=False,
-                                data=struct.pack("<Q", time.perf_counter_ns())))
+            msg = can.Message(arbitration_id=0x10, is_extended_id=False,
+                              data=struct.pack("<Q", time.perf_counter_ns()))
+            t0 = time.perf_counter_ns()
+            tx.send(msg)
+            send_us.append((time.perf_counter_ns() - t0) / 1e3)
         lat_us: list[float] = out.get(timeout=60)
         proc.join(30)
     finally:
@@ -210,7 +220,8 @@ def measure_latency(interface: str, channel: str, n: int, period_us: int) -> dic
         if proc.is_alive():
             proc.kill()
     return {"lat_med_us": statistics.median(lat_us), "lat_p99_us": _pct(lat_us, 0.99),
-            "lat_max_us": max(lat_us), "lat_frames": len(lat_us), "lat_sent": n}
+            "lat_max_us": max(lat_us), "lat_frames": len(lat_us), "lat_sent": n,
+            "wake_send_med_us": statistics.median(send_us)}
 
 
 def _pipe_reader(fd_r: int, n: int, ready: Any, out: Any) -> None:
@@ -374,9 +385,10 @@ def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
 def print_table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
     """The comparison table (µs; frames)."""
     head = (f"{'bus':<14}{'send med':>9}{'p99':>7}{'recv med':>10}{'p99':>7}"
-            f"{'1-way med':>11}{'p99':>8}{'max':>8}{'sent':>9}{'lost':>6}{'overrun':>8}")
+            f"{'1-way med':>11}{'p99':>8}{'max':>8}{'wake send':>10}{'sent':>9}{'lost':>6}{'overrun':>8}")
     print(f"\nper-frame cost (µs, {args.cost_frames} frames), one-way latency (µs, "
-          f"{args.latency_frames} frames every {args.period_us} µs), {args.rate} frames/s for "
+          f"{args.latency_frames} frames every {args.period_us} µs; wake send: the median send "
+          f"of those, each finding the reader asleep), {args.rate} frames/s for "
           f"{args.sustain_s} s (frames); medians of {rows[0]['rounds']} interleaved rounds")
     print(head)
     print("-" * len(head))
@@ -388,7 +400,8 @@ def print_table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
         print(f"{r['interface']:<14}{cell(r, 'send_med_us', 9, '.1f')}{cell(r, 'send_p99_us', 7, '.1f')}"
               f"{cell(r, 'recv_med_us', 10, '.1f')}{cell(r, 'recv_p99_us', 7, '.1f')}"
               f"{cell(r, 'lat_med_us', 11, '.1f')}{cell(r, 'lat_p99_us', 8, '.1f')}"
-              f"{cell(r, 'lat_max_us', 8, '.0f')}{cell(r, 'sustain_sent', 9, 'd')}"
+              f"{cell(r, 'lat_max_us', 8, '.0f')}{cell(r, 'wake_send_med_us', 10, '.1f')}"
+              f"{cell(r, 'sustain_sent', 9, 'd')}"
               f"{cell(r, 'sustain_lost', 6, 'd')}{cell(r, 'sustain_overrun', 8, 'd')}")
 
 

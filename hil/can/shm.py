@@ -32,9 +32,10 @@ It behaves like one CAN bus:
   dead) is reinitialised by the next attach.
 
 ``recv(timeout)`` sleeps without burning a core, woken by the writer of the next frame. By
-default (``wait="pipe"``) it sleeps in ``poll(2)`` on a FIFO of its own, to which writers write a
-byte (:mod:`hil.can.shm_pipe`); with ``wait="futex"`` in ``FUTEX_WAIT`` on the segment's
-``published`` word (:mod:`hil.can.shm_wait`); with ``wait="poll"`` or the bit-rate model it
+default (``wait="auto"``, which is ``"futex"`` on Linux) it sleeps in ``FUTEX_WAIT`` on the
+segment's ``published`` word (:mod:`hil.can.shm_wait`); with ``wait="pipe"`` in ``poll(2)`` on a
+FIFO of its own, to which writers write a byte (:mod:`hil.can.shm_pipe`); with the lock-free ring
+either sleep is one C call (``Ring.wait``). With ``wait="poll"`` or the bit-rate model it
 sleep-polls every ``poll_interval_s`` (20 µs; the thread's timer slack is set to 1 ns on Linux so
 those sleeps are short), and after ``idle_after_s`` without a frame every ``idle_poll_interval_s``.
 """
@@ -77,9 +78,9 @@ DEFAULT_CHANNEL = "shm0"
 #: the ways :meth:`ShmBus.recv` can wait (``wait=``); "auto" picks the first available of
 #: :data:`AUTO_ORDER` (no bit-rate model)
 WAIT_MODES = ("auto", "pipe", "futex", "poll")
-#: what ``wait="auto"`` prefers, best first: the pipe measured about half the futex's one-way
-#: latency side by side (docs/hil_shm.md, "Measured")
-AUTO_ORDER = ("pipe", "futex")
+#: what ``wait="auto"`` prefers, best first: side by side the futex had the lower one-way latency
+#: (median 49.5 vs 56.4 µs over 6 interleaved rounds, 5 of them won; docs/hil_shm.md, "Measured")
+AUTO_ORDER = ("futex", "pipe")
 
 #: every open bus of this process, so a fork() child can disown its copies
 _OPEN_BUSES: weakref.WeakSet[ShmBus] = weakref.WeakSet()
@@ -124,7 +125,7 @@ class ShmBus(can.BusABC):
         unaffected. Default True.
     :param wait: how :meth:`recv` waits: ``"pipe"`` (in ``poll(2)`` on this node's FIFO, woken by
         a byte from the writer), ``"futex"`` (in ``FUTEX_WAIT``, woken by the writer; Linux),
-        ``"poll"`` (sleep-poll), ``"auto"`` (default: pipe, else futex, where available and
+        ``"poll"`` (sleep-poll), ``"auto"`` (default: futex, else pipe, where available and
         without the bit-rate model, else poll). :attr:`wait_mode` says which one runs.
     :param poll_interval_s: sleep between polls while :meth:`recv` waits (``wait="poll"``).
     :param idle_poll_interval_s: the longer sleep after ``idle_after_s`` without any frame.

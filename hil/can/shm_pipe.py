@@ -1,4 +1,4 @@
-"""Waking a sleeping hil_shm reader through a FIFO of its own (``wait="pipe"``, the default).
+"""Waking a sleeping hil_shm reader through a FIFO of its own (``wait="pipe"``).
 
 A reader that waits creates (once, on its first wait) the FIFO
 ``/dev/shm/hil_shm_wake.<channel>.<created_ns>.<node_id>`` and opens it ``O_RDWR | O_NONBLOCK``
@@ -11,9 +11,10 @@ descriptor while that node-table entry holds the same node id; a failed open or 
 ``ENXIO``, ``EPIPE``: the reader is gone) drops it for that node. The compiled ring does this in C
 after its ``lock xadd`` on ``published``; the flock fallback in :class:`PipeWaker`.
 
-Why a pipe and not the futex: on this project's VM a pipe write is a synchronous wake-up (the
-kernel may run the reader on the writer's CPU) and measured about half the futex's median
-one-way latency (docs/hil_shm.md, "Measured").
+Why it exists: a pipe write is a synchronous wake-up (the kernel may run the reader on the
+writer's CPU), and a plain pipe had about half hil_shm's futex one-way latency on this project's
+VM. Built and measured side by side, it did not beat the futex there (docs/hil_shm.md,
+"Measured"), so ``wait="auto"`` stays with the futex; the pipe remains for hosts where it does.
 
 No lost wake-up: the reader stores its flag, then (full barrier) loads ``write_seq``; the writer
 stores the slot, then (``lock xadd``, a full barrier) loads the flags. Of two such store-then-load
@@ -127,7 +128,9 @@ class WakeFifo:
         self._poller.register(self.fd, select.POLLIN)
 
     def drain(self) -> None:
-        """Read every pending wake-up byte (non-blocking)."""
+        """Read every pending wake-up byte (non-blocking); nothing once closed."""
+        if self.fd < 0:
+            return
         try:
             while len(os.read(self.fd, 512)) == 512:
                 pass
@@ -135,7 +138,10 @@ class WakeFifo:
             pass
 
     def sleep(self, timeout_s: float) -> None:
-        """Block until a byte arrives or ``timeout_s`` passes (the GIL is released meanwhile)."""
+        """Block until a byte arrives or ``timeout_s`` passes (the GIL is released meanwhile);
+        at once when closed (by a shutdown in another thread)."""
+        if self.fd < 0:
+            return
         self._poller.poll(math.ceil(max(timeout_s, 0.0) * 1e6) / 1e3)  # ms, rounded up to 1 µs
 
     def close(self, unlink: bool) -> None:

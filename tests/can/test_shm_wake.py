@@ -161,7 +161,7 @@ def test_fifos_of_crashed_nodes_are_removed_by_reinit_and_by_shm_tool(
     crash()
     orphan = SHM_DIR / f"hil_shm_wake.{channel}-gone.12.3"  # a FIFO whose segment is gone
     os.mkfifo(orphan, 0o600)
-    with ShmBus(f"{channel}-live") as live:
+    with ShmBus(f"{channel}-live", wait="pipe") as live:
         live.recv(0.001)  # a live node's FIFO: listed, never removed
         main([])
         out = capsys.readouterr().out
