@@ -178,6 +178,7 @@ def _latency_reader(interface: str, channel: str, n: int, ready: Any, out: Any) 
     _precise_timers()
     bus = _open(interface, channel)
     lat_us: list[float] = []
+    claim_us: list[float] = []  # from the sender's clock read to the frame's stamp (its claim)
     try:
         ready.set()
         while len(lat_us) < n:
@@ -185,10 +186,12 @@ def _latency_reader(interface: str, channel: str, n: int, ready: Any, out: Any) 
             now = time.perf_counter_ns()
             if msg is None:
                 break
-            lat_us.append((now - struct.unpack("<Q", msg.data)[0]) / 1e3)
+            t_sent = struct.unpack("<Q", msg.data)[0]
+            lat_us.append((now - t_sent) / 1e3)
+            claim_us.append((msg.timestamp * 1e9 - t_sent) / 1e3)  # hil_shm: CLOCK_MONOTONIC too
     finally:
         bus.shutdown()
-    out.put(lat_us)
+    out.put((lat_us, claim_us))
 
 
 def measure_latency(interface: str, channel: str, n: int, period_us: int) -> dict[str, float]:
@@ -213,15 +216,18 @@ def measure_latency(interface: str, channel: str, n: int, period_us: int) -> dic
             t0 = time.perf_counter_ns()
             tx.send(msg)
             send_us.append((time.perf_counter_ns() - t0) / 1e3)
-        lat_us: list[float] = out.get(timeout=60)
+        lat_us, claim_us = out.get(timeout=60)
         proc.join(30)
     finally:
         tx.shutdown()
         if proc.is_alive():
             proc.kill()
-    return {"lat_med_us": statistics.median(lat_us), "lat_p99_us": _pct(lat_us, 0.99),
-            "lat_max_us": max(lat_us), "lat_frames": len(lat_us), "lat_sent": n,
-            "wake_send_med_us": statistics.median(send_us)}
+    res = {"lat_med_us": statistics.median(lat_us), "lat_p99_us": _pct(lat_us, 0.99),
+           "lat_max_us": max(lat_us), "lat_frames": len(lat_us), "lat_sent": n,
+           "wake_send_med_us": statistics.median(send_us)}
+    if interface.startswith("hil_shm"):  # udp_multicast stamps at receipt: no claim time
+        res["to_claim_med_us"] = statistics.median(claim_us)
+    return res
 
 
 def _pipe_reader(fd_r: int, n: int, ready: Any, out: Any) -> None:
@@ -385,10 +391,13 @@ def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
 def print_table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
     """The comparison table (µs; frames)."""
     head = (f"{'bus':<14}{'send med':>9}{'p99':>7}{'recv med':>10}{'p99':>7}"
-            f"{'1-way med':>11}{'p99':>8}{'max':>8}{'wake send':>10}{'sent':>9}{'lost':>6}{'overrun':>8}")
+            f"{'1-way med':>11}{'p99':>8}{'max':>8}{'to claim':>9}{'wake send':>10}{'sent':>9}{'lost':>6}"
+            f"{'overrun':>8}")
     print(f"\nper-frame cost (µs, {args.cost_frames} frames), one-way latency (µs, "
-          f"{args.latency_frames} frames every {args.period_us} µs; wake send: the median send "
-          f"of those, each finding the reader asleep), {args.rate} frames/s for "
+          f"{args.latency_frames} frames every {args.period_us} µs; to claim: median from the "
+          f"sender's clock read to the frame's stamp, i.e. building the Message and send() up to "
+          f"its claim; wake send: the median send of those, each finding the reader asleep), "
+          f"{args.rate} frames/s for "
           f"{args.sustain_s} s (frames); medians of {rows[0]['rounds']} interleaved rounds")
     print(head)
     print("-" * len(head))
@@ -400,7 +409,8 @@ def print_table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
         print(f"{r['interface']:<14}{cell(r, 'send_med_us', 9, '.1f')}{cell(r, 'send_p99_us', 7, '.1f')}"
               f"{cell(r, 'recv_med_us', 10, '.1f')}{cell(r, 'recv_p99_us', 7, '.1f')}"
               f"{cell(r, 'lat_med_us', 11, '.1f')}{cell(r, 'lat_p99_us', 8, '.1f')}"
-              f"{cell(r, 'lat_max_us', 8, '.0f')}{cell(r, 'wake_send_med_us', 10, '.1f')}"
+              f"{cell(r, 'lat_max_us', 8, '.0f')}{cell(r, 'to_claim_med_us', 9, '.1f')}"
+              f"{cell(r, 'wake_send_med_us', 10, '.1f')}"
               f"{cell(r, 'sustain_sent', 9, 'd')}"
               f"{cell(r, 'sustain_lost', 6, 'd')}{cell(r, 'sustain_overrun', 8, 'd')}")
 
