@@ -54,18 +54,17 @@ import can
 from can import BusState, CanProtocol, Message
 
 from hil.can.shm_flock import F_BRS, F_ERR, F_ESI, F_EXT, F_FD, F_RTR, poll_flock, send_flock
-from hil.can.shm_pipe import FLAG_FUTEX, FLAG_PIPE, pipe_available, wait_pipe
 from hil.can.shm_segment import (
     DATA_BYTES,
     W_BUS_BUSY_NS,
     W_BUS_FREE_NS,
-    W_PUBLISHED,
     W_WRITE_SEQ,
     Segment,
     list_channels,
 )
 from hil.can.shm_stall import frame_missing, send_held
-from hil.can.shm_wait import CHUNK_S, precise_sleeps, sleep_poll, wait_futex
+from hil.can.shm_wait import precise_sleeps
+from hil.can.shm_waiting import check_wait_mode, resolve_wait_mode, wait_for_frame
 from hil.can.shm_wire import wire_time_ns
 
 LOG = logging.getLogger(__name__)
@@ -75,12 +74,6 @@ _BUS_LOG = logging.getLogger("can.bus")
 _now_ns = time.monotonic_ns
 
 DEFAULT_CHANNEL = "shm0"
-#: the ways :meth:`ShmBus.recv` can wait (``wait=``); "auto" picks the first available of
-#: :data:`AUTO_ORDER` (no bit-rate model)
-WAIT_MODES = ("auto", "pipe", "futex", "poll")
-#: what ``wait="auto"`` prefers, best first: side by side the futex had the lower one-way latency
-#: (median 49.5 vs 56.4 µs over 6 interleaved rounds, 5 of them won; docs/hil_shm.md, "Measured")
-AUTO_ORDER = ("futex", "pipe")
 
 #: every open bus of this process, so a fork() child can disown its copies
 _OPEN_BUSES: weakref.WeakSet[ShmBus] = weakref.WeakSet()
@@ -169,8 +162,7 @@ class ShmBus(can.BusABC):
         if not 0 <= poll_interval_s <= idle_poll_interval_s:
             raise ValueError(f"hil_shm poll_interval_s {poll_interval_s}: expected 0 .. "
                              f"idle_poll_interval_s ({idle_poll_interval_s})")
-        if wait not in WAIT_MODES:
-            raise ValueError(f"hil_shm wait {wait!r}: expected 'auto', 'pipe', 'futex' or 'poll'")
+        check_wait_mode(wait)
         self._seg = Segment(name, ring_size, max_nodes, bitrate, data_bitrate)
         self._finalizer = weakref.finalize(self, self._seg.detach)
         self._forked = False
@@ -205,20 +197,15 @@ class ShmBus(can.BusABC):
         self._bitrate = self._seg.bitrate
         self._data_bitrate = self._seg.data_bitrate or self._bitrate
         self._tx_queue_ns = int(tx_queue_s * 1e9)
-        available = {"pipe": pipe_available(), "futex": self._seg.futex is not None, "poll": True}
-        if wait in ("pipe", "futex") and (not available[wait] or self._bitrate):
+        try:
+            wait = resolve_wait_mode(wait, self._seg.futex is not None, bool(self._bitrate))
+        except ValueError:
             self._seg.detach()
-            need = "FIFOs and poll(2)" if wait == "pipe" else "Linux futexes"
-            raise ValueError(f"hil_shm wait={wait!r}: needs {need} and no bit-rate model")
-        if wait == "auto":
-            # the bit-rate model delivers frames at their end time, which needs a clock, not a
-            # wake-up, so it polls
-            wait = "poll" if self._bitrate else next(m for m in (*AUTO_ORDER, "poll") if available[m])
+            raise
         #: how recv() waits here: "pipe", "futex" or "poll" (``wait="auto"`` resolved)
         self.wait_mode: str = wait
         self._futex = self._seg.futex if wait == "futex" else None
         # lock-free ring: raise the flag, re-check, sleep, drain and receive in one C call
-        self._wait_flag = FLAG_PIPE if wait == "pipe" else FLAG_FUTEX
         self._ring_wait = None if self._ring is None or wait == "poll" else self._ring.wait
         self._load_mark = (time.monotonic_ns(), self._u64[W_BUS_BUSY_NS])
         # frames published before we attached are not ours to see (a node joining a running bus)
@@ -350,16 +337,7 @@ class ShmBus(can.BusABC):
                 if msg is not None:
                     self._last_frame_s = time.monotonic()
                 return msg, False
-            if self._ring_wait is not None:
-                msg = self._wait_ring(timeout)
-            elif self.wait_mode == "pipe":
-                msg = wait_pipe(self._poll, self._seg.open_wake_fifo(), self._seg.raise_flag, timeout,
-                                lambda: not self._is_shutdown)
-            elif self._futex is not None:
-                msg = wait_futex(self._poll, self._futex, self._set_futex_flag, self._expected_word,
-                                 timeout, lambda: not self._is_shutdown)
-            else:
-                msg = sleep_poll(self._poll, timeout, self._nap_s)
+            msg = wait_for_frame(self, timeout)
             if msg is not None:
                 self._last_frame_s = time.monotonic()
             return msg, False
@@ -367,36 +345,6 @@ class ShmBus(can.BusABC):
             if self._is_shutdown:
                 raise self._closed_error() from err
             raise
-
-    def _wait_ring(self, timeout: float | None) -> Message | None:
-        """Lock-free ring, pipe or futex: sleep in ``Ring.wait`` (C) until a frame for this node
-        arrives or ``timeout`` passes (None: never), each sleep capped at ``CHUNK_S``."""
-        if self._wait_flag == FLAG_PIPE:
-            self._seg.open_wake_fifo()  # once: created on this node's first sleep
-        wait, flag = self._ring_wait, self._wait_flag
-        assert wait is not None
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            left = CHUNK_S if deadline is None else deadline - time.monotonic()
-            if left <= 0:
-                return None
-            got = wait(flag, left if left < CHUNK_S else CHUNK_S)
-            if got is None:  # a timeout or a spurious wake-up
-                continue
-            if got.__class__ is tuple:  # a status of frame next_seq (see _poll)
-                if frame_missing(self, got):
-                    msg = self._poll()
-                    if msg is not None:
-                        return msg
-                continue
-            self.stats.frames_received += 1
-            return got
-
-    def _set_futex_flag(self, waiting: bool) -> None:
-        self._seg.set_waiting(FLAG_FUTEX if waiting else 0)
-
-    def _expected_word(self) -> int:
-        return self._u64[W_PUBLISHED] & 0xFFFFFFFF  # the futex is published's low 32 bits
 
     def _nap_s(self, now_s: float) -> float:
         idle = now_s - self._last_frame_s > self._idle_after_s

@@ -46,22 +46,19 @@ from __future__ import annotations
 import fcntl
 import mmap
 import os
-import re
 import struct
 import time
-from pathlib import Path
 from typing import Any
 
 import can
 
+from hil.can.shm_files import PREFIX as PREFIX
+from hil.can.shm_files import SHM_DIR, _proc_start_ticks, process_alive, segment_path
+from hil.can.shm_files import list_channels as list_channels
 from hil.can.shm_helper import HELPER_ENV, full_fence, helper_status, lock_free_helper, warn_memory_ordering
 from hil.can.shm_pipe import PipeWaker, WakeFifo, fifo_path, fifo_prefix, remove_fifos
 from hil.can.shm_wait import futex_for
 
-#: where Linux keeps POSIX shared memory (tmpfs); segments are plain files in it
-SHM_DIR = Path("/dev/shm")
-#: file-name prefix of every hil_shm segment
-PREFIX = "hil_shm."
 MAGIC = b"HILSHM\x00\x01"
 VERSION = 2
 HEADER_BYTES = 128
@@ -91,56 +88,6 @@ NODE = struct.Struct("@QIIQQ")
 SLOT_BODY = struct.Struct("@QQIHBB64s")
 assert HDR_GEOMETRY.size == 40 and NODE.size == NODE_BYTES and SLOT_BODY.size + 8 == SLOT_BYTES
 
-
-
-_CHANNEL_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
-
-
-def segment_path(channel: str) -> Path:
-    """The file of ``channel``'s segment.
-
-    :raises ValueError: when the name is not 1–64 characters of ``A-Z a-z 0-9 _ . -`` (first
-        one alphanumeric).
-    """
-    if not _CHANNEL_RE.fullmatch(channel):
-        raise ValueError(f"hil_shm channel {channel!r}: expected 1-64 characters of A-Z a-z 0-9 _ . - "
-                         "starting with a letter or digit")
-    return SHM_DIR / f"{PREFIX}{channel}"
-
-
-def list_channels() -> list[str]:
-    """Channels that have a segment in ``/dev/shm`` now (live or left by a crash)."""
-    if not SHM_DIR.is_dir():
-        return []
-    return sorted(p.name[len(PREFIX):] for p in SHM_DIR.glob(f"{PREFIX}*"))
-
-
-def _proc_start_ticks(pid: int) -> int | None:
-    """The start time of ``pid`` (clock ticks since boot), 0 where unknown, None when dead/zombie."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except FileNotFoundError:
-        return None
-    except OSError:
-        return 0
-    fields = stat[stat.rfind(")") + 2:].split()  # the command name may contain spaces and ')'
-    if fields[0] in ("Z", "X"):  # a killed child nobody reaped yet is dead for the bus
-        return None
-    return int(fields[19])  # field 22 of proc(5), counted from field 3 (state)
-
-
-def process_alive(pid: int, start_ticks: int) -> bool:
-    """True when ``pid`` runs and (where known) is the same process that registered."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass  # exists, belongs to someone else
-    now = _proc_start_ticks(pid)
-    if now is None:
-        return False
-    return start_ticks == 0 or now == 0 or now == start_ticks
 
 
 def _flags_bytes(max_nodes: int) -> int:
@@ -351,10 +298,15 @@ class Segment:
     def open_wake_fifo(self) -> WakeFifo:
         """This node's wake FIFO, created on first use (hil.can.shm_pipe).
 
-        :raises OSError: when it cannot be created.
+        :raises can.CanOperationError: when it cannot be created (naming the file and why).
         """
         if self.wake_fifo is None:
-            fifo = WakeFifo(fifo_path(SHM_DIR, self.channel, self.created_ns, self.node_id))
+            path = fifo_path(SHM_DIR, self.channel, self.created_ns, self.node_id)
+            try:
+                fifo = WakeFifo(path)
+            except OSError as err:
+                raise can.CanOperationError(f"hil_shm channel {self.channel}: cannot create the wake "
+                                            f"FIFO {path} for wait='pipe': {err.strerror}") from err
             if self.ring is not None:  # the ring sleeps on it (Ring.wait) and closes it at release
                 self.ring.set_fifo(fifo.fd)
                 fifo.fd = -1

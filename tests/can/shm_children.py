@@ -64,11 +64,11 @@ def ponger(channel: str, wait: str, chunk_s: float, n_rounds: int, ready: Any) -
     """Attach with ``wait``, every sleep capped at ``chunk_s``; answer each of ``n_rounds`` pings
     with a pong carrying its data, after a short spin that varies from round to round (so the
     pongs land at different points of the pinger's way into its sleep)."""
-    import hil.can.shm
     import hil.can.shm_pipe
     import hil.can.shm_wait
+    import hil.can.shm_waiting
 
-    for mod in (hil.can.shm, hil.can.shm_pipe, hil.can.shm_wait):
+    for mod in (hil.can.shm_waiting, hil.can.shm_pipe, hil.can.shm_wait):
         mod.CHUNK_S = chunk_s  # type: ignore[attr-defined]
     with can.Bus(interface="hil_shm", channel=channel, wait=wait) as bus:
         ready.set()
@@ -89,3 +89,15 @@ def wait_once_and_die(channel: str, wait: str) -> None:
     bus = can.Bus(interface="hil_shm", channel=channel, wait=wait)
     bus.recv(0.01)
     os._exit(0)
+
+
+def pipe_sleeper(channel: str, ready: Any, woke: Any) -> None:
+    """Attach with wait="pipe", report ready; set ``woke`` after the first frame; then wait in
+    recv for ever (killed by the test while asleep)."""
+    bus = can.Bus(interface="hil_shm", channel=channel, wait="pipe")
+    ready.set()
+    while bus.recv(None) is None:
+        pass
+    woke.set()
+    while True:
+        bus.recv(None)

@@ -17,8 +17,9 @@ import time
 import can
 import pytest
 
-from hil.can.shm import AUTO_ORDER, ShmBus
+from hil.can.shm import ShmBus
 from hil.can.shm_segment import W_GENERATION, W_WRITE_SEQ, list_channels, segment_path
+from hil.can.shm_waiting import AUTO_ORDER
 
 #: every test here runs with both kinds of writers (tests/can/conftest.py)
 pytestmark = pytest.mark.usefixtures("writers")

@@ -24,12 +24,13 @@ import can
 import pytest
 import shm_children  # tests/can/shm_children.py, importable by the spawned children too
 
-import hil.can.shm
 import hil.can.shm_pipe
 import hil.can.shm_wait
-from hil.can.shm import AUTO_ORDER, ShmBus
+import hil.can.shm_waiting
+from hil.can.shm import ShmBus
 from hil.can.shm_pipe import FLAG_PIPE, list_fifos
 from hil.can.shm_segment import SHM_DIR, segment_path
+from hil.can.shm_waiting import AUTO_ORDER
 
 CTX = multiprocessing.get_context("spawn")
 #: ping-pong rounds per case: each one a short wait on both sides
@@ -65,7 +66,7 @@ def test_a_pipe_waiter_makes_one_fifo_on_its_first_sleep(channel: str) -> None:
 @pytest.mark.parametrize("wait", ["pipe", "futex"])
 def test_no_wake_up_is_lost_in_a_ping_pong_of_short_waits(channel: str, wait: str,
                                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    for mod in (hil.can.shm, hil.can.shm_pipe, hil.can.shm_wait):
+    for mod in (hil.can.shm_waiting, hil.can.shm_pipe, hil.can.shm_wait):
         monkeypatch.setattr(mod, "CHUNK_S", LONG_CHUNK_S)
     with ShmBus(channel, wait=wait) as bus:
         ready = CTX.Event()
@@ -96,8 +97,8 @@ def test_no_wake_up_is_lost_in_a_ping_pong_of_short_waits(channel: str, wait: st
 @pytest.mark.usefixtures("writers")
 def test_a_pipe_reader_killed_in_its_sleep_leaves_the_writers_working(channel: str) -> None:
     with ShmBus(channel) as a, ShmBus(channel, wait="futex") as b:
-        ready = CTX.Event()
-        p = CTX.Process(target=shm_children.sleeper, args=(channel, ready, "pipe"))
+        ready, woke = CTX.Event(), CTX.Event()
+        p = CTX.Process(target=shm_children.pipe_sleeper, args=(channel, ready, woke))
         p.start()
         assert ready.wait(60)
         while a._seg.waiting_nodes() != 1:  # the child is asleep on its FIFO (bounded by the join)
@@ -106,8 +107,10 @@ def test_a_pipe_reader_killed_in_its_sleep_leaves_the_writers_working(channel: s
         assert len(_fifos(channel)) == 1
         a.send(can.Message(arbitration_id=1))  # wakes it (the writer opens and caches its FIFO)
         assert b.recv(5.0) is not None
+        assert woke.wait(60)  # it had the frame: its first sleep's flag is down
         while a._seg.waiting_nodes() != 1:  # asleep again
             p.join(0.01)
+            assert p.exitcode is None
         assert p.pid is not None
         os.kill(p.pid, signal.SIGKILL)
         p.join(10)
