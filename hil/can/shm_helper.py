@@ -13,6 +13,10 @@ import os
 import platform
 from typing import Any
 
+#: what this hil needs of the compiled ring (a build without them is out of date)
+_RING_METHODS = ("send", "send_claimed", "recv", "configure", "release", "set_wake", "set_wait_flag",
+                 "set_fifo", "wait")
+
 try:  # the compiled lock-free ring (optional)
     from hil.can import _shm_ring
 except ImportError as _err:  # no compiler at install time: the flock writers
@@ -20,6 +24,9 @@ except ImportError as _err:  # no compiler at install time: the flock writers
     _HELPER_MISSING = f"hil.can._shm_ring is not built ({_err})"
 else:
     _HELPER_MISSING = "" if _shm_ring.LOCK_FREE else "hil.can._shm_ring has no lock-free ring on this machine"
+    if not _HELPER_MISSING and not all(hasattr(_shm_ring.Ring, m) for m in _RING_METHODS):
+        # a build from before the wake-up calls (the .so is not rebuilt by a git pull)
+        _HELPER_MISSING = "hil.can._shm_ring is out of date (rebuild it: pip install -e .)"
 
 #: the environment variable that turns the lock-free ring off (``0``) for segments this process creates
 HELPER_ENV = "HIL_SHM_LOCK_FREE"
