@@ -31,9 +31,11 @@ It behaves like one CAN bus:
   unlinked when the last node shuts down, and one left by crashed runs (every registered pid
   dead) is reinitialised by the next attach.
 
-``recv(timeout)`` sleeps without burning a core. On Linux (x86-64, aarch64) it sleeps in
-``FUTEX_WAIT`` on the segment's sequence word and the writer of the next frame wakes it
-(:mod:`hil.can.shm_wait`); elsewhere, with ``wait="poll"`` or with the bit-rate model it
+``recv(timeout)`` sleeps without burning a core, woken by the writer of the next frame. By
+default (``wait="auto"``, which is ``"futex"`` on Linux) it sleeps in ``FUTEX_WAIT`` on the
+segment's ``published`` word (:mod:`hil.can.shm_wait`); with ``wait="pipe"`` in ``poll(2)`` on a
+FIFO of its own, to which writers write a byte (:mod:`hil.can.shm_pipe`); with the lock-free ring
+either sleep is one C call (``Ring.wait``). With ``wait="poll"`` or the bit-rate model it
 sleep-polls every ``poll_interval_s`` (20 µs; the thread's timer slack is set to 1 ns on Linux so
 those sleeps are short), and after ``idle_after_s`` without a frame every ``idle_poll_interval_s``.
 """
@@ -56,13 +58,13 @@ from hil.can.shm_segment import (
     DATA_BYTES,
     W_BUS_BUSY_NS,
     W_BUS_FREE_NS,
-    W_PUBLISHED,
     W_WRITE_SEQ,
     Segment,
     list_channels,
 )
 from hil.can.shm_stall import frame_missing, send_held
-from hil.can.shm_wait import precise_sleeps, sleep_poll, wait_futex
+from hil.can.shm_wait import precise_sleeps
+from hil.can.shm_waiting import check_wait_mode, resolve_wait_mode, wait_for_frame
 from hil.can.shm_wire import wire_time_ns
 
 LOG = logging.getLogger(__name__)
@@ -114,8 +116,10 @@ class ShmBus(can.BusABC):
     :param max_nodes: node-table size when this node creates the segment (default 64).
     :param fd: False makes :meth:`send` refuse FD frames (a classic controller); receiving is
         unaffected. Default True.
-    :param wait: how :meth:`recv` waits: ``"futex"`` (woken by the writer; Linux), ``"poll"``
-        (sleep-poll), ``"auto"`` (default: futex where available and no bit-rate model).
+    :param wait: how :meth:`recv` waits: ``"pipe"`` (in ``poll(2)`` on this node's FIFO, woken by
+        a byte from the writer), ``"futex"`` (in ``FUTEX_WAIT``, woken by the writer; Linux),
+        ``"poll"`` (sleep-poll), ``"auto"`` (default: futex, else pipe, where available and
+        without the bit-rate model, else poll). :attr:`wait_mode` says which one runs.
     :param poll_interval_s: sleep between polls while :meth:`recv` waits (``wait="poll"``).
     :param idle_poll_interval_s: the longer sleep after ``idle_after_s`` without any frame.
     :param bitrate: turns on the bit-rate model (bit/s; None joins the live segment's, 0 = off):
@@ -158,8 +162,7 @@ class ShmBus(can.BusABC):
         if not 0 <= poll_interval_s <= idle_poll_interval_s:
             raise ValueError(f"hil_shm poll_interval_s {poll_interval_s}: expected 0 .. "
                              f"idle_poll_interval_s ({idle_poll_interval_s})")
-        if wait not in ("auto", "futex", "poll"):
-            raise ValueError(f"hil_shm wait {wait!r}: expected 'auto', 'futex' or 'poll'")
+        check_wait_mode(wait)
         self._seg = Segment(name, ring_size, max_nodes, bitrate, data_bitrate)
         self._finalizer = weakref.finalize(self, self._seg.detach)
         self._forked = False
@@ -194,12 +197,16 @@ class ShmBus(can.BusABC):
         self._bitrate = self._seg.bitrate
         self._data_bitrate = self._seg.data_bitrate or self._bitrate
         self._tx_queue_ns = int(tx_queue_s * 1e9)
-        if wait == "futex" and (self._seg.futex is None or self._bitrate):
+        try:
+            wait = resolve_wait_mode(wait, self._seg.futex is not None, bool(self._bitrate))
+        except ValueError:
             self._seg.detach()
-            raise ValueError("hil_shm wait='futex': needs Linux futexes and no bit-rate model")
-        # futex sleeps are woken by the writer; the bit-rate model delivers frames at their end
-        # time, which needs a clock, not a wake-up, so it polls
-        self._futex = None if wait == "poll" or self._bitrate else self._seg.futex
+            raise
+        #: how recv() waits here: "pipe", "futex" or "poll" (``wait="auto"`` resolved)
+        self.wait_mode: str = wait
+        self._futex = self._seg.futex if wait == "futex" else None
+        # lock-free ring: raise the flag, re-check, sleep, drain and receive in one C call
+        self._ring_wait = None if self._ring is None or wait == "poll" else self._ring.wait
         self._load_mark = (time.monotonic_ns(), self._u64[W_BUS_BUSY_NS])
         # frames published before we attached are not ours to see (a node joining a running bus)
         self._next_seq = self._u64[W_WRITE_SEQ] + 1
@@ -314,7 +321,7 @@ class ShmBus(can.BusABC):
             except (ValueError, TypeError) as err:  # released by shutdown() in another thread
                 raise self._closed_error() from err
             if msg is not None and (self._filters is None or self._matches_filters(msg)):
-                if self._futex is None:
+                if self.wait_mode == "poll":
                     self._last_frame_s = time.monotonic()
                 if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
                     _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
@@ -330,11 +337,7 @@ class ShmBus(can.BusABC):
                 if msg is not None:
                     self._last_frame_s = time.monotonic()
                 return msg, False
-            if self._futex is not None:
-                msg = wait_futex(self._poll, self._futex, self._seg.set_waiting, self._expected_word,
-                                 timeout, lambda: not self._is_shutdown)
-            else:
-                msg = sleep_poll(self._poll, timeout, self._nap_s)
+            msg = wait_for_frame(self, timeout)
             if msg is not None:
                 self._last_frame_s = time.monotonic()
             return msg, False
@@ -342,9 +345,6 @@ class ShmBus(can.BusABC):
             if self._is_shutdown:
                 raise self._closed_error() from err
             raise
-
-    def _expected_word(self) -> int:
-        return self._u64[W_PUBLISHED] & 0xFFFFFFFF  # the futex is published's low 32 bits
 
     def _nap_s(self, now_s: float) -> float:
         idle = now_s - self._last_frame_s > self._idle_after_s
