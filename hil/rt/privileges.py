@@ -4,6 +4,10 @@ Order, as ``docs/realtime.md`` section 4 recommends: timer slack, ``mlockall``,
 ``/dev/cpu_dma_latency`` = 0 (held open), CPU affinity, and SCHED_FIFO last, so nothing slow ever
 runs at RT priority. What was granted, and the errno text of what was refused, is recorded for
 the report. :meth:`PrivilegeState.release` undoes every grant.
+
+:func:`collect_environment` never hands over a null: a fact this host does not give (no cpufreq
+governor in a VM, no steal time, no per-thread counters off Linux) is left out and named under
+``absent`` with the reason, as the report's figures are (a null crashes every formatter).
 """
 
 from __future__ import annotations
@@ -196,9 +200,23 @@ def thread_ctx_switches() -> dict[str, int | None]:
     return out
 
 
+#: why a fact of :func:`collect_environment` is missing, by key
+ENVIRONMENT_ABSENT: Final = {
+    "governor": "no cpufreq governor (/sys/devices/system/cpu/cpu0/cpufreq/scaling_governor is "
+                "missing: a VM, a container or a kernel without cpufreq)",
+    "steal_ms": "the host reports no steal time (/proc/stat)",
+    "loop_thread_involuntary_ctx_switches": "no per-thread counters (/proc/thread-self/status)",
+    "loop_thread_voluntary_ctx_switches": "no per-thread counters (/proc/thread-self/status)",
+}
+
+
 def collect_environment() -> dict[str, Any]:
     """Host facts and the counters compared before/after a run (steal time, context switches of
-    the process and of the calling thread, which is the loop's)."""
+    the process and of the calling thread, which is the loop's).
+
+    A fact the host does not give is left out and named under ``absent`` with the reason
+    (:data:`ENVIRONMENT_ABSENT`), never a None.
+    """
     uname = os.uname()
     usage = resource.getrusage(resource.RUSAGE_SELF)
     thread = thread_ctx_switches()  # collected from the loop's own thread
@@ -209,7 +227,7 @@ def collect_environment() -> dict[str, Any]:
         sched = f"{sched}/{prio}"
     except OSError:
         sched = "unknown"
-    return {
+    env: dict[str, Any] = {
         "host": socket.gethostname(),
         "kernel": uname.release,
         "kernel_version": uname.version,
@@ -230,3 +248,9 @@ def collect_environment() -> dict[str, Any]:
         "loop_thread_voluntary_ctx_switches": thread["voluntary"],
         "max_rss_kb": usage.ru_maxrss,
     }
+    out = {key: value for key, value in env.items() if value is not None}
+    absent = {key: ENVIRONMENT_ABSENT.get(key, "not reported by this host")
+              for key, value in env.items() if value is None}
+    if absent:
+        out["absent"] = absent
+    return out

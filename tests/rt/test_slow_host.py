@@ -4,6 +4,8 @@ Under software emulation a tick of the target takes several periods: the loop ex
 fraction of its releases and catches the model up. The start-up window must stay the first
 second of wall time (a tick count would swallow the whole run), the run must be reported
 ``valid: false`` with the reason, and every figure must stay a number a formatter can take.
+An emulated guest also lacks host facts (no cpufreq governor: the null that ``hil demo``'s report
+carried in scripts/test-vcan's VM): they are left out and named under ``absent`` with the reason.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from pathlib import Path
 import pytest
 from conftest import P_NS, FakeClock, FakeWork, make_settings
 
+import hil.rt.privileges as privileges
 from hil.cli import main
 from hil.rt.report import build_report, render_summary, write_report
 from hil.rt.scheduler import RealTimeLoop
@@ -22,11 +25,11 @@ RELEASES = 12_000  # 6 s at 0.5 ms
 SLOW_TICK_NS = round(3.5 * P_NS)  # each tick runs 3.5 periods: 3 releases skipped, caught up
 
 
-def _slow_run(startup_s: float = 1.0) -> dict:
+def _slow_run(startup_s: float = 1.0, collect_env: bool = False) -> dict:
     clock = FakeClock()
     work = FakeWork(clock, phase_ns=(SLOW_TICK_NS // 5,) * 5)
     loop = RealTimeLoop(make_settings(startup_s=startup_s), work, clock=clock, sleep=clock.sleep,
-                        privileges=False, collect_env=False)
+                        privileges=False, collect_env=collect_env)
     return build_report(loop.run(duration_s=RELEASES * 5e-4))
 
 
@@ -81,3 +84,27 @@ def test_a_run_inside_the_startup_window_has_absent_figures_with_a_reason(
     assert main(["report", str(path), "--no-plot"]) == 0
     out = capsys.readouterr().out
     assert "TET p99 - |" in out and "TET              (absent: no tick executed" in out
+
+
+def test_host_facts_an_emulated_guest_lacks_are_absent_with_a_reason(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # a guest as scripts/test-vcan boots it: no cpufreq, no steal time, no per-thread counters
+    read = privileges._read_first_line
+    monkeypatch.setattr(privileges, "_read_first_line", lambda path: None if "cpufreq" in path
+                        or path == "/proc/stat" else read(path))
+    monkeypatch.setattr(privileges, "thread_ctx_switches",
+                        lambda: {"voluntary": None, "involuntary": None})
+    rep = _slow_run(collect_env=True)
+    env = rep["run"]["environment"]
+    lacking = ("governor", "steal_ms", "loop_thread_involuntary_ctx_switches",
+               "loop_thread_voluntary_ctx_switches")
+    assert env["absent"] == {key: privileges.ENVIRONMENT_ABSENT[key] for key in lacking}
+    assert not set(lacking) & set(env)
+    assert "steal_ms_during_run" not in env  # a difference of absent facts is absent too
+    assert env["involuntary_ctx_switches_during_run"] >= 0  # what the host does give is there
+    assert rep["run"]["valid"] is False
+    path = write_report(rep, tmp_path / "guest.json")
+    assert "null" not in path.read_text()
+    assert main(["report", str(path), "--no-plot"]) == 0
+    assert "not valid: main window executed 2500 of 10000 releases" in capsys.readouterr().out
