@@ -49,10 +49,9 @@ export MPLCONFIGDIR="$run/mpl" PYTHONUNBUFFERED=1
 unset NUMBA_CPU_FEATURES
 mkdir -p "$HOME" "$MPLCONFIGDIR"
 t=$(date +%s)
-"$root/.venv/bin/python" -c 'import numba, can, cantools'  # the imports every process pays
-echo "guest: python with numba, can, cantools imported in $(( $(date +%s) - t )) s"
+# (each Python process here pays its imports again: 'import numba, can, cantools' alone took 26 s)
 "$root/.venv/bin/python" -m pytest -p no:cacheprovider --basetemp="$run/pytest" -m vcan -rA \
-    --junitxml="$run/junit.xml" "$@" 2>&1 | tee "$run/pytest.log"
+    --durations=0 --junitxml="$run/junit.xml" "$@" 2>&1 | tee "$run/pytest.log"
 rc=${PIPESTATUS[0]}
 echo $(( $(date +%s) - t )) >"$run/guest_tests_s"
 # in the VM every vcan test must run: a skip there is a broken set-up, not a missing kernel

@@ -363,7 +363,10 @@ def run_target(
                           host_floor=host_floor)
     report["run"]["scenario"] = str(scenario.source or options.scenario)
     report["run"]["model_time_s"] = dp.step_index * dp.dt_s
-    report["run"]["engine_stalled_at_s"] = dp.stalled_at_s
+    if dp.stalled_at_s is not None:
+        report["run"]["engine_stalled_at_s"] = dp.stalled_at_s
+    else:  # absent with the reason, never a null (a formatter takes every figure as a number)
+        report["run"].setdefault("absent", {})["engine_stalled_at_s"] = "the engine did not stall"
     if dp.faults is not None:
         report["faults"] = dp.faults.summary()
     if options.report:

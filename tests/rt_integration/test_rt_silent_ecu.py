@@ -183,7 +183,7 @@ def test_control_resumes_when_a_new_ecu_attaches(killed_run: dict[str, Any]) -> 
     assert np.all(log["spark_adv_deg"][inside] == pytest.approx(10.0))
     controlled = (t > exit_["t_s"] + 0.01) & (log["fail_safe"] == 0.0)
     assert controlled.any()
-    stalled_at = report["run"]["engine_stalled_at_s"]
+    stalled_at = report["run"].get("engine_stalled_at_s")  # absent: the engine did not stall
     if stalled_at is None:
         assert np.all(log["mdot_fi_kg_s"][controlled] > 1e-4)
     else:

@@ -14,6 +14,7 @@ root; inside the VM (``HIL_VCAN_REQUIRED=1``) a missing prerequisite is a failur
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -69,15 +70,18 @@ def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=30)
 
 
-@pytest.fixture
-def own_vcan() -> Iterator[str]:
-    """A vcan of this test's own (classic CAN), deleted afterwards; needs root and ``ip``."""
+@contextlib.contextmanager
+def own_vcan(mtu: int = 16) -> Iterator[str]:
+    """A vcan of the caller's own, deleted afterwards; needs root and ``ip``.
+
+    :param mtu: 16 for classic CAN, 72 for CAN FD.
+    """
     need(os.geteuid() == 0 and shutil.which("ip") is not None,
          "an interface of the test's own needs root and iproute2")
     need(vcan_available("vcan0"), "no vcan module here (vcan0 is missing)")
     name = f"vct{uuid.uuid4().hex[:6]}"  # interface names are at most 15 characters
     _ip("link", "add", name, "type", "vcan")
-    _ip("link", "set", name, "mtu", "16")
+    _ip("link", "set", name, "mtu", str(mtu))
     _ip("link", "set", "up", name)
     try:
         yield name
@@ -151,9 +155,12 @@ class Proc:
 
 
 def candump(channel: str, out: Path, cwd: Path) -> Proc:
-    """``candump -L`` (can-utils) on ``channel``: one ``(t) chan ID#DATA`` line per frame."""
+    """``candump -L`` (can-utils) on ``channel``: one ``(t) chan ID#DATA`` line per frame
+    (``ID##FDATA`` for CAN FD). ``-D``: it stays on when the interface goes down (without it,
+    candump ends at the first ENETDOWN); ``-d``: it reports frames the kernel dropped at its
+    socket (``DROPCOUNT`` lines), so a short count says why."""
     need(shutil.which("candump") is not None, "candump not found (apt-get install can-utils)")
-    return Proc(["candump", "-L", channel], out, cwd)
+    return Proc(["candump", "-L", "-D", "-d", channel], out, cwd)
 
 
 _CANDUMP_LINE = re.compile(r"^\(\d+\.\d+\)\s+\S+\s+([0-9A-Fa-f]+)#")
@@ -169,10 +176,14 @@ def candump_counts(text: str) -> Counter[int]:
     return counts
 
 
-def logger_counts(path: Path) -> Counter[int]:
-    """Data frames per arbitration id in a python-can log file (``can.logger -f``)."""
-    return Counter(m.arbitration_id for m in can.LogReader(str(path))
-                   if not m.is_error_frame and not m.is_remote_frame)
+def logged_frames(path: Path) -> list[can.Message]:
+    """The data frames of a python-can log file (``can.logger -f``), in the order recorded."""
+    return [m for m in can.LogReader(str(path)) if not m.is_error_frame and not m.is_remote_frame]
+
+
+def frame_counts(msgs: list[can.Message]) -> Counter[int]:
+    """Frames per arbitration id."""
+    return Counter(m.arbitration_id for m in msgs)
 
 
 def tx_sent(report: dict[str, Any]) -> dict[int, int]:

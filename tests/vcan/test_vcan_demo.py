@@ -4,14 +4,21 @@ One demo run (no bus options: the demo must choose vcan0 itself and start ``hil 
 process) with ``candump`` and ``python -m can.logger`` recording the bus beside it. While it
 runs, the test injects CAN error frames and frames of an id nobody uses. Then:
 
+- the two processes exchanged commands through the kernel (the ECU's sent against the target's
+  received and accepted);
 - the readers saw every frame the target says it sent (its own ``sent`` counter), and every
   command the ECU says it sent: the kernel delivered each frame to each socket;
+- cantools decodes the logger's recording of ``HIL_Engine1`` into exactly the values the target
+  encoded: its signal log's ``meas_*`` columns (logged at every model step) hold each one, and
+  the first, sent from the scenario's trimmed start, is a plausible running engine;
 - the target counted the injected error frames (``error_frames`` of the socket, as python-can
   enables them) and the foreign frames as unknown ids;
-- the report explains itself: ``valid`` with its reasons, every figure a number.
+- the report explains itself: ``valid`` with its reasons, every figure a number or absent with
+  a reason (no null).
 
 No rate or period is asserted: under the VM's emulated CPU the target executes only part of its
-releases, so the counts are compared with the target's own counters, not with duration/period.
+releases and the engine may well stall in fail-safe (the ECU's commands arrive late), so counts
+are compared with the target's own counters and values with its own log, not with the physics.
 """
 
 from __future__ import annotations
@@ -21,20 +28,24 @@ import re
 import signal
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import can
+import numpy as np
 import pytest
 
 from .conftest import (
+    DB,
     FRAME_ID,
     RING_OVERRIDE,
     START_TIMEOUT_S,
     Proc,
     candump,
     candump_counts,
+    frame_counts,
     hil,
-    logger_counts,
+    logged_frames,
     need,
     tx_sent,
     wait_for_frame,
@@ -42,7 +53,15 @@ from .conftest import (
 
 pytestmark = [pytest.mark.vcan, pytest.mark.timeout(1800)]
 
-DURATION_S = 45.0  # long enough to overlap the ECU's first step (minutes when emulated)
+#: the demo starts its loop once the ECU process sends (however long that takes when emulated);
+#: a few seconds give thousands of frames, and every second more costs the emulated readers,
+#: the report and the log another ten
+DURATION_S = 8.0
+#: the signal log at every model step (0.5 ms), so each value the target encoded is in it
+RECORD_PERIOD_S = 0.0005
+#: HIL_Engine1's signals and the signal-log columns of what the target encoded into them
+ENGINE1_MEAS = {"EngineSpeed": "meas_speed_rpm", "ManifoldPressure": "meas_map_kpa",
+                "MassAirFlow": "meas_maf_g_s", "ThrottlePosition": "meas_tps_deg"}
 N_ERROR_FRAMES = 7
 N_FOREIGN = 5
 FOREIGN_ID = 0x7A5  # in no frame of the DBC
@@ -86,7 +105,8 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
         logger.wait_for("Connected to")
         injector.start()
         demo = Proc(hil("demo", "--duration", str(DURATION_S), "--report", "report.json",
-                        "--log", "log.csv", "--set", RING_OVERRIDE),
+                        "--log", "log.csv", "--record-period", str(RECORD_PERIOD_S),
+                        "--set", RING_OVERRIDE),
                     tmp / "demo.out", tmp)
         code = demo.wait(START_TIMEOUT_S * 2 + DURATION_S)
         injector.join(timeout=30)
@@ -97,8 +117,9 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     out = demo.text()
     assert code == 0, out
     report = json.loads((tmp / "report.json").read_text())
+    logged = logged_frames(tmp / "bus.asc")
     yield {"out": out, "report": report, "candump": candump_counts(dump.text()),
-           "logger": logger_counts(tmp / "bus.asc"), "injected": list(done), "dir": tmp}
+           "logger": frame_counts(logged), "logged": logged, "injected": list(done), "dir": tmp}
 
 
 def _ecu_sent(out: str) -> int:
@@ -128,6 +149,40 @@ def test_third_party_readers_see_every_frame(demo_run: dict[str, Any]) -> None:
     ecu_id = FRAME_ID["ECU_Command"]
     assert dumped[ecu_id] == logged[ecu_id] == _ecu_sent(demo_run["out"])
     assert dumped[FOREIGN_ID] == logged[FOREIGN_ID] == N_FOREIGN
+
+
+def _raw(signal_name: str, values: np.ndarray) -> np.ndarray:
+    """Physical values of a HIL_Engine1 signal as the integers on the wire (exact comparison)."""
+    sig = DB.get_message_by_name("HIL_Engine1").get_signal_by_name(signal_name)
+    return np.rint((values - sig.offset) / sig.scale).astype(np.int64)
+
+
+def _encoded_values(log_csv: Path) -> set[tuple[int, ...]]:
+    """The HIL_Engine1 values the target encoded, as raw integers, from its signal log."""
+    names = open(log_csv).readline().strip().split(",")
+    cols = [names.index(c) for c in ENGINE1_MEAS.values()]
+    table = np.loadtxt(log_csv, delimiter=",", skiprows=1, usecols=cols, ndmin=2)
+    table = table[~np.isnan(table).any(axis=1)]  # before the first frame: nothing encoded yet
+    raw = np.column_stack([_raw(sig, table[:, i]) for i, sig in enumerate(ENGINE1_MEAS)])
+    return {tuple(int(v) for v in row) for row in raw}
+
+
+def test_reader_recording_decodes_to_what_the_target_encoded(demo_run: dict[str, Any]) -> None:
+    engine1 = FRAME_ID["HIL_Engine1"]
+    frames = [m for m in demo_run["logged"] if m.arbitration_id == engine1]
+    assert len(frames) == tx_sent(demo_run["report"])[engine1] > 1
+    decoded = [DB.decode_message(engine1, bytes(m.data)) for m in frames]
+    first = decoded[0]  # sent at the scenario's trimmed start, before any command took effect
+    assert 500.0 < first["EngineSpeed"] < 7000.0, first
+    assert 10.0 < first["ManifoldPressure"] < 105.0, first
+    on_bus = np.column_stack([_raw(sig, np.array([float(d[sig]) for d in decoded]))
+                              for sig in ENGINE1_MEAS])
+    encoded = _encoded_values(demo_run["dir"] / "log.csv")
+    # the last frame's values may miss the log: no model step is recorded after the last encode
+    missing = [(i, tuple(row)) for i, row in enumerate(on_bus[:-1].tolist())
+               if tuple(row) not in encoded]
+    assert not missing, (f"{len(missing)} of {len(frames)} HIL_Engine1 frames decode to values "
+                         f"the target never encoded (frame index, raw values): {missing[:5]}")
 
 
 def test_error_frames_and_foreign_frames_are_counted(demo_run: dict[str, Any]) -> None:

@@ -2,9 +2,8 @@
 
 CAN FD (``$HIL_VCAN_FD_CHANNEL``, default vcan1, created with ``ip link set vcan1 mtu 72``): FD
 frames of 64 bytes with bit-rate switch reach FD sockets only (the kernel never hands an FD frame
-to a classic socket); an interface of mtu 16 refuses them. The target opened with ``--fd`` on
-that bus keeps its classic frames (the DBC's are 8 bytes), each seen by ``candump``, and takes an
-FD frame with the command's id but 64 bytes for what it is: a frame of the wrong length.
+to a classic socket); an interface of mtu 16 refuses them. The target on an FD bus is
+``test_vcan_link``'s (its run has an FD frame of the command's id among its acts).
 
 Receive filters: ``hil ecu`` asks python-can for filters on the frames it reads; on SocketCAN they
 must sit in the kernel (``CAN_RAW_FILTER``), so frames of other ids never wake the ECU's process.
@@ -13,29 +12,14 @@ The target sets none: it counts every foreign frame (see ``test_vcan_demo``).
 
 from __future__ import annotations
 
-import json
-import signal
 import socket
 import struct
-import time
 from pathlib import Path
 
 import can
 import pytest
 
-from .conftest import (
-    FD_CHANNEL,
-    FRAME_ID,
-    RING_OVERRIDE,
-    START_TIMEOUT_S,
-    Proc,
-    candump,
-    candump_counts,
-    hil,
-    need,
-    tx_sent,
-    wait_for_frame,
-)
+from .conftest import FD_CHANNEL, FRAME_ID, need
 
 pytestmark = [pytest.mark.vcan]
 
@@ -82,33 +66,6 @@ def test_fd_frames_reach_fd_sockets_only(fd_channel: str, vcan0: str) -> None:
     with can.Bus(interface="socketcan", channel=vcan0, fd=True) as classic_if, \
             pytest.raises(can.CanError):
         classic_if.send(can.Message(arbitration_id=0x123, is_fd=True, data=payload))
-
-
-@pytest.mark.timeout(1200)
-def test_target_on_an_fd_bus(tmp_path: Path, fd_channel: str) -> None:
-    dump = candump(fd_channel, tmp_path / "candump.log", tmp_path)
-    proc = Proc(hil("run", "-i", "socketcan", "-c", fd_channel, "--fd", "--open-loop",
-                    "--duration", "8", "--report", "report.json", "--set", RING_OVERRIDE),
-                tmp_path / "run.out", tmp_path)
-    try:
-        wait_for_frame(fd_channel, FRAME_ID["HIL_Engine1"])
-        with can.Bus(interface="socketcan", channel=fd_channel, fd=True) as bus:
-            bus.send(can.Message(arbitration_id=FRAME_ID["ECU_Command"], is_extended_id=False,
-                                 is_fd=True, data=bytes(64)))
-        code = proc.wait(START_TIMEOUT_S + 60)
-    finally:
-        proc.stop()
-        time.sleep(0.5)
-        dump.stop(signal.SIGINT)
-    assert code == 0, proc.text()
-    report = json.loads((tmp_path / "report.json").read_text())
-    dumped = candump_counts(dump.text())
-    sent = tx_sent(report)
-    assert sent[FRAME_ID["HIL_Engine1"]] > 0
-    for frame_id, n in sent.items():
-        assert dumped[frame_id] == n, (hex(frame_id), dumped, sent)
-    rx = report["can"]["rx"]["ECU_Command"]
-    assert rx["received"] == rx["bad_length"] == 1 and rx["accepted"] == 0, rx
 
 
 def _kernel_filters(sock: socket.socket) -> list[tuple[int, int]]:

@@ -1,45 +1,111 @@
-"""What SocketCAN does to the target's sending, and the target's accounting of it.
+"""What SocketCAN does to the target's bus, and the target's accounting of it: one run, three acts.
 
-- **A full transmit queue.** ``ip link set DEV txqueuelen 4`` alone never fills on a vcan: it
-  has no queueing discipline (``noqueue``) and loops every frame back at once. A ``netem``
-  queueing discipline that holds frames for 200 ms with a limit of 4 makes the kernel's queue
-  full, as a real controller's is when the bus is saturated or the cable is off: ``send`` then
-  fails with ENOBUFS. The target must count that per frame (``buffer_full``), never raise, and
-  go on sending.
-- **The interface going down mid-run** (``ip link set DEV down``, then ``up``): sends fail with
-  ENETDOWN, the socket reports the event once on receive; the target counts both, never stops,
-  and its frames come back on the bus when the link is up again.
+One ``hil run --fd`` (closed loop, no ECU: the target reads the bus, and holds its fail-safe
+outputs) on a CAN FD vcan of the test's own (mtu 72), with ``candump -D`` recording it. While it
+runs, the test, in this order:
 
-Each test runs ``hil run --open-loop`` (no ECU needed) on a vcan of its own, so nothing else on
-vcan0 is disturbed. Counts only: no period or rate is asserted.
+1. **CAN FD.** It sends one FD frame with the command's id but 64 bytes. The target opened with
+   ``--fd`` must take it for what it is, a frame of the wrong length (``bad_length``), and keep
+   sending its classic frames (the DBC's are 8 bytes), each seen by ``candump``.
+2. **A full transmit queue.** ``ip link set DEV txqueuelen 4`` alone never fills on a vcan: it has
+   no queueing discipline (``noqueue``) and loops every frame back at once. A ``netem`` discipline
+   that holds frames for 200 ms with a limit of 4 makes the kernel's queue full, as a real
+   controller's is when the bus is saturated or the cable is off: ``send`` then fails with ENOBUFS.
+   The target must count that per frame (``buffer_full``), never raise, and go on sending once
+   the discipline is gone.
+3. **The interface going down** (``ip link set DEV down``, then ``up``): sends fail with ENETDOWN
+   and the socket reports the event once on receive; the target counts both, never stops, and its
+   frames come back on the bus when the link is up again.
+
+Then the test stops the target (SIGTERM: it ends the run cleanly and writes its report). One
+process for the three acts, because a target's start and end cost about a minute each on the
+VM's emulated CPU. The acts stay apart in the report: each fills counters of its own kind
+(``bad_length``; ``buffer_full``, which only ENOBUFS gives; ``can_error``/``os_error`` and
+``rx_bus_errors``, which only the downed link gives), so a misclassified error shows as a zero.
+The kernel loops a frame back to the other sockets (candump) when the queue takes it, not when
+netem releases it, and a frame refused (ENOBUFS, ENETDOWN) reaches nobody: so candump holds
+exactly the frames the target counted as sent. Counts only: no period or rate is asserted.
 """
 
 from __future__ import annotations
 
 import json
+import re
+import signal
 import time
-from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
+import can
 import pytest
 
-from .conftest import FRAME_ID, RING_OVERRIDE, START_TIMEOUT_S, Proc, hil, ip, tc, wait_for_frame
+from .conftest import (
+    FRAME_ID,
+    RING_OVERRIDE,
+    START_TIMEOUT_S,
+    Proc,
+    candump,
+    candump_counts,
+    hil,
+    ip,
+    own_vcan,
+    tc,
+    tx_sent,
+    wait_for_frame,
+)
 
 pytestmark = [pytest.mark.vcan, pytest.mark.timeout(1200)]
 
+#: how long the full queue is held (wall time; the emulated target still sends hundreds of frames)
+QUEUE_FULL_S = 2.0
+LINK_DOWN_S = 2.0
+#: the run ends by the test's signal, long before this (it bounds the run if the test dies)
+RUN_LIMIT_S = 900
+_FD_LINE = re.compile(r"^\(\d+\.\d+\)\s+\S+\s+([0-9A-Fa-f]+)##[0-9A-Fa-f]([0-9A-Fa-f]*)\s*$")
 
-def _target(tmp: Path, channel: str, duration_s: float) -> Proc:
-    return Proc(hil("run", "-i", "socketcan", "-c", channel, "--open-loop", "--duration",
-                    str(duration_s), "--report", "report.json", "--set", RING_OVERRIDE),
-                tmp / "run.out", tmp)
+
+def _acts(channel: str) -> list[str]:
+    """The three acts on ``channel`` while the target runs; what was done, in order."""
+    engine1 = FRAME_ID["HIL_Engine1"]
+    done = []
+    wait_for_frame(channel, engine1)  # the loop is running (and reading the bus)
+    with can.Bus(interface="socketcan", channel=channel, fd=True) as bus:
+        bus.send(can.Message(arbitration_id=FRAME_ID["ECU_Command"], is_extended_id=False,
+                             is_fd=True, bitrate_switch=True, data=bytes(64)))
+    done.append("fd frame")
+    ip("link", "set", channel, "txqueuelen", "4")
+    tc("qdisc", "add", "dev", channel, "root", "netem", "delay", "200ms", "limit", "4")
+    time.sleep(QUEUE_FULL_S)
+    tc("qdisc", "del", "dev", channel, "root")
+    wait_for_frame(channel, engine1, timeout_s=60)  # sending again
+    done.append("queue full")
+    ip("link", "set", channel, "down")
+    time.sleep(LINK_DOWN_S)
+    ip("link", "set", channel, "up")
+    wait_for_frame(channel, engine1, timeout_s=60)  # back on the bus, on a fresh socket
+    done.append("link down")
+    return done
 
 
-def _report(tmp: Path, proc: Proc, timeout_s: float) -> dict[str, Any]:
-    code = proc.wait(timeout_s)
+@pytest.fixture(scope="module")
+def link_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
+    """The target on an FD vcan of its own through the three acts; its report and candump's."""
+    tmp = tmp_path_factory.mktemp("link")
+    with own_vcan(mtu=72) as channel:
+        dump = candump(channel, tmp / "candump.log", tmp)
+        # no signal log, a coarse record: the run's length is the test's, not --duration's
+        proc = Proc(hil("run", "-i", "socketcan", "-c", channel, "--fd", "--duration",
+                        str(RUN_LIMIT_S), "--record-period", "0.1", "--report", "report.json",
+                        "--set", RING_OVERRIDE), tmp / "run.out", tmp)
+        try:
+            done = _acts(channel)
+        finally:
+            code = proc.stop(signal.SIGTERM, timeout_s=START_TIMEOUT_S)
+            time.sleep(0.5)  # the last frames reach candump
+            dump.stop(signal.SIGINT)
     assert code == 0, proc.text()
-    report: dict[str, Any] = json.loads((tmp / "report.json").read_text())
-    assert report["run"]["stop_reason"] == "duration", report["run"]
-    return report
+    report = json.loads((tmp / "report.json").read_text())
+    yield {"report": report, "done": done, "out": proc.text(), "candump": dump.text()}
 
 
 def _tx_identity(tx: dict[str, dict[str, int]]) -> None:
@@ -48,42 +114,42 @@ def _tx_identity(tx: dict[str, dict[str, int]]) -> None:
         assert c["due"] == c["sent"] + c["buffer_full"] + c["can_error"] + c["os_error"], (name, c)
 
 
+def test_the_run_went_through_every_act_and_ended_cleanly(link_run: dict[str, Any]) -> None:
+    assert link_run["done"] == ["fd frame", "queue full", "link down"]
+    run = link_run["report"]["run"]
+    assert run["stop_reason"] == "signal SIGTERM", run["stop_reason"]
+    assert run["ticks_executed"] > 0 and not run["aborted"]
+    _tx_identity(link_run["report"]["can"]["tx"])
+
+
+def test_target_on_an_fd_bus(link_run: dict[str, Any]) -> None:
+    report, text = link_run["report"], link_run["candump"]
+    sent = tx_sent(report)
+    dumped = candump_counts(text)
+    assert sent[FRAME_ID["HIL_Engine1"]] > 0
+    for frame_id, n in sent.items():  # the classic frames, on the FD bus, each seen
+        assert dumped[frame_id] == n, (hex(frame_id), dumped, sent)
+    fd = [m.groups() for line in text.splitlines() if (m := _FD_LINE.match(line))]
+    assert fd == [(f"{FRAME_ID['ECU_Command']:03X}", "00" * 64)], fd  # ours, 64 bytes, once
+    assert "DROPCOUNT" not in text
+    rx = report["can"]["rx"]["ECU_Command"]
+    assert rx["received"] == rx["bad_length"] == 1 and rx["accepted"] == 0, rx
+
+
 def test_full_transmit_queue_is_counted_per_frame_and_the_loop_goes_on(
-        tmp_path: Path, own_vcan: str) -> None:
-    ip("link", "set", own_vcan, "txqueuelen", "4")
-    tc("qdisc", "add", "dev", own_vcan, "root", "netem", "delay", "200ms", "limit", "4")
-    proc = _target(tmp_path, own_vcan, 6.0)
-    report = _report(tmp_path, proc, START_TIMEOUT_S + 60)
-    tx = report["can"]["tx"]
-    _tx_identity(tx)
+        link_run: dict[str, Any]) -> None:
+    tx = link_run["report"]["can"]["tx"]
     full = sum(c["buffer_full"] for c in tx.values())
-    sent = sum(c["sent"] for c in tx.values())
     assert full > 0, tx  # ENOBUFS, counted per frame, not raised
-    assert sent > 4, tx  # the queue drains (200 ms later) and the target keeps sending
-    assert sum(c["can_error"] + c["os_error"] for c in tx.values()) == 0, tx
-    assert report["run"]["ticks_executed"] > 0 and not report["run"]["aborted"]
-    print(f"\nfull queue: {sent} sent, {full} ENOBUFS of "
-          f"{sum(c['due'] for c in tx.values())} due")
+    # the loop went on: frames after the queue drained were on the bus (the acts waited for them)
+    print(f"\nfull queue: {full} ENOBUFS of {sum(c['due'] for c in tx.values())} due")
 
 
-def test_interface_down_mid_run_is_counted_and_recovered(tmp_path: Path, own_vcan: str) -> None:
-    proc = _target(tmp_path, own_vcan, 25.0)
-    engine1 = FRAME_ID["HIL_Engine1"]
-    try:
-        wait_for_frame(own_vcan, engine1)
-        ip("link", "set", own_vcan, "down")
-        time.sleep(2.0)
-        ip("link", "set", own_vcan, "up")
-        # back on the bus: the target's frames arrive again on a fresh socket
-        wait_for_frame(own_vcan, engine1, timeout_s=60)
-    except BaseException:
-        proc.stop()
-        raise
-    report = _report(tmp_path, proc, START_TIMEOUT_S + 60)
+def test_interface_down_mid_run_is_counted_and_recovered(link_run: dict[str, Any]) -> None:
+    report = link_run["report"]
     tx = report["can"]["tx"]
-    _tx_identity(tx)
     down_errors = sum(c["can_error"] + c["os_error"] for c in tx.values())
     assert down_errors > 0, tx  # ENETDOWN on send while the link was down
-    assert tx["HIL_Engine1"]["sent"] > 0
+    assert report["can"]["rx_bus_errors"] >= 1, report["can"]  # the socket's ENETDOWN, once read
     print(f"\nlink down: {down_errors} send errors, {report['can']['rx_bus_errors']} receive "
           f"errors, {sum(c['sent'] for c in tx.values())} sent")
