@@ -54,6 +54,10 @@ t=$(date +%s)
     --durations=0 --junitxml="$run/junit.xml" "$@" 2>&1 | tee "$run/pytest.log"
 rc=${PIPESTATUS[0]}
 echo $(( $(date +%s) - t )) >"$run/guest_tests_s"
+# pytest's own start-up (interpreter, plugins, conftest imports): its session's start time
+started=$(grep -o -m1 'timestamp="[^"]*"' "$run/junit.xml" 2>/dev/null | cut -d'"' -f2)
+[ -n "$started" ] && echo "guest: pytest's session started $(( $(date -d "$started" +%s) - t )) s" \
+    "after its launch, ended $(( $(date +%s) - t )) s after it"
 # in the VM every vcan test must run: a skip there is a broken set-up, not a missing kernel
 if [ "$rc" -eq 0 ] && grep -q 'skipped="[1-9]' "$run/junit.xml"; then
     echo "guest: FAILED: vcan tests skipped in the VM (see the summary above)"

@@ -25,6 +25,7 @@ import time
 import uuid
 from collections import Counter
 from collections.abc import Iterator
+from datetime import datetime
 from pathlib import Path
 from typing import IO, Any
 
@@ -184,6 +185,28 @@ def logged_frames(path: Path) -> list[can.Message]:
 def frame_counts(msgs: list[can.Message]) -> Counter[int]:
     """Frames per arbitration id."""
     return Counter(m.arbitration_id for m in msgs)
+
+
+class Timeline:
+    """Wall-time marks of a fixture's run, printed as one line: where the emulated guest's minutes
+    go (process start-up, the loop, the report and log at the end, the readers' parsing)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.t0 = time.time()
+        self.marks: list[tuple[str, float]] = []
+
+    def mark(self, label: str, at: float | None = None) -> None:
+        """Note ``label`` now (or at the epoch time ``at``)."""
+        self.marks.append((label, (time.time() if at is None else at) - self.t0))
+
+    def loop(self, report: dict[str, Any]) -> None:
+        """Note the target's loop start and end, from its report."""
+        for key in ("start", "end"):
+            self.mark(f"loop {key}", datetime.fromisoformat(report["run"][key]).timestamp())
+
+    def __str__(self) -> str:
+        return f"{self.name}: " + ", ".join(f"{label} +{t:.0f} s" for label, t in self.marks)
 
 
 def tx_sent(report: dict[str, Any]) -> dict[int, int]:

@@ -41,6 +41,7 @@ from .conftest import (
     RING_OVERRIDE,
     START_TIMEOUT_S,
     Proc,
+    Timeline,
     candump,
     candump_counts,
     frame_counts,
@@ -95,6 +96,7 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     need(vcan_available("vcan0"), "no SocketCAN vcan0 here (sudo scripts/setup_vcan.sh, or "
          "scripts/test-vcan for a VM)")
     tmp = tmp_path_factory.mktemp("demo")
+    timeline = Timeline("demo fixture")
     dump = candump("vcan0", tmp / "candump.log", tmp)
     logger = Proc([*hil()[:2], "can.logger", "-i", "socketcan", "-c", "vcan0", "-f", "bus.asc"],
                   tmp / "logger.out", tmp)
@@ -103,12 +105,14 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     injector = threading.Thread(target=_inject, args=(stop, done), daemon=True)
     try:
         logger.wait_for("Connected to")
+        timeline.mark("logger connected")
         injector.start()
         demo = Proc(hil("demo", "--duration", str(DURATION_S), "--report", "report.json",
                         "--log", "log.csv", "--record-period", str(RECORD_PERIOD_S),
                         "--set", RING_OVERRIDE),
                     tmp / "demo.out", tmp)
         code = demo.wait(START_TIMEOUT_S * 2 + DURATION_S)
+        timeline.mark("demo ended")
         injector.join(timeout=30)
     finally:
         stop.set()
@@ -117,8 +121,13 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     out = demo.text()
     assert code == 0, out
     report = json.loads((tmp / "report.json").read_text())
+    timeline.mark("readers stopped")
     logged = logged_frames(tmp / "bus.asc")
-    yield {"out": out, "report": report, "candump": candump_counts(dump.text()),
+    counts = candump_counts(dump.text())
+    timeline.mark("recordings read")
+    timeline.loop(report)
+    print(f"\n{timeline}")
+    yield {"out": out, "report": report, "candump": counts,
            "logger": frame_counts(logged), "logged": logged, "injected": list(done), "dir": tmp}
 
 

@@ -44,6 +44,7 @@ from .conftest import (
     RING_OVERRIDE,
     START_TIMEOUT_S,
     Proc,
+    Timeline,
     candump,
     candump_counts,
     hil,
@@ -64,11 +65,12 @@ RUN_LIMIT_S = 900
 _FD_LINE = re.compile(r"^\(\d+\.\d+\)\s+\S+\s+([0-9A-Fa-f]+)##[0-9A-Fa-f]([0-9A-Fa-f]*)\s*$")
 
 
-def _acts(channel: str) -> list[str]:
+def _acts(channel: str, timeline: Timeline) -> list[str]:
     """The three acts on ``channel`` while the target runs; what was done, in order."""
     engine1 = FRAME_ID["HIL_Engine1"]
     done = []
     wait_for_frame(channel, engine1)  # the loop is running (and reading the bus)
+    timeline.mark("first frame")
     with can.Bus(interface="socketcan", channel=channel, fd=True) as bus:
         bus.send(can.Message(arbitration_id=FRAME_ID["ECU_Command"], is_extended_id=False,
                              is_fd=True, bitrate_switch=True, data=bytes(64)))
@@ -84,6 +86,7 @@ def _acts(channel: str) -> list[str]:
     ip("link", "set", channel, "up")
     wait_for_frame(channel, engine1, timeout_s=60)  # back on the bus, on a fresh socket
     done.append("link down")
+    timeline.mark("acts done")
     return done
 
 
@@ -91,6 +94,7 @@ def _acts(channel: str) -> list[str]:
 def link_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     """The target on an FD vcan of its own through the three acts; its report and candump's."""
     tmp = tmp_path_factory.mktemp("link")
+    timeline = Timeline("link fixture")
     with own_vcan(mtu=72) as channel:
         dump = candump(channel, tmp / "candump.log", tmp)
         # no signal log, a coarse record: the run's length is the test's, not --duration's
@@ -98,13 +102,16 @@ def link_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
                         str(RUN_LIMIT_S), "--record-period", "0.1", "--report", "report.json",
                         "--set", RING_OVERRIDE), tmp / "run.out", tmp)
         try:
-            done = _acts(channel)
+            done = _acts(channel, timeline)
         finally:
             code = proc.stop(signal.SIGTERM, timeout_s=START_TIMEOUT_S)
+            timeline.mark("target ended")
             time.sleep(0.5)  # the last frames reach candump
             dump.stop(signal.SIGINT)
     assert code == 0, proc.text()
     report = json.loads((tmp / "report.json").read_text())
+    timeline.loop(report)
+    print(f"\n{timeline}")
     yield {"report": report, "done": done, "out": proc.text(), "candump": dump.text()}
 
 
