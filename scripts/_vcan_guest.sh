@@ -12,8 +12,11 @@ shift
 date +%s >"$run/guest_started"
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
+hypervisor=$(dmesg | grep -m1 -o 'Hypervisor detected: .*' || true)
 echo "guest: $(uname -r), $(nproc) CPUs, $(awk '/MemTotal/ {print $2 / 1024 " MB"}' /proc/meminfo)," \
-    "$(dmesg | grep -m1 -o 'Hypervisor detected: .*' || echo 'no hypervisor detected (TCG)')"
+    "${hypervisor:-no hypervisor detected (TCG: the CPU is emulated)}"
+# an emulated CPU: the tests give hil the settings such a CPU needs (tests/vcan/conftest.py)
+[ -z "$hypervisor" ] && export HIL_VCAN_EMULATED=1
 # Python's files from the host's read-only disk image (scripts/test-vcan), each mounted over its
 # own path: 9p would make every import a round trip through the emulator
 if [ -f "$run/image_mounts" ]; then
@@ -40,6 +43,15 @@ ip -brief link show type vcan
 # bursts; with the default receive queue (212992 bytes) the kernel dropped two thirds of the
 # target's frames at such a reader: give every socket a queue of 32 MiB
 sysctl -q -w net.core.rmem_default=33554432 net.core.rmem_max=33554432
+# a frame sent is handed to the other sockets through the CPU's backlog (the kernel drops beyond
+# netdev_max_backlog, 1000, uncounted by the sender): on the emulated CPU the softirq that empties
+# it runs late, and candump missed a frame the target had sent
+sysctl -q -w net.core.netdev_max_backlog=100000
+softnet_drops() {  # frames dropped at the CPUs' backlogs since boot (/proc/net/softnet_stat, hex)
+    local n=0 _a b _rest
+    while read -r _a b _rest; do n=$(( n + 16#$b )); done </proc/net/softnet_stat
+    echo "$n"
+}
 export NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR="${run%/run}/numba_cache" PYTHONDONTWRITEBYTECODE=1
 # temporary files on a tmpfs of the guest's own: 9p cannot truncate an unlinked open file, which
 # pytest's output capture does
@@ -58,6 +70,7 @@ echo $(( $(date +%s) - t )) >"$run/guest_tests_s"
 started=$(grep -o -m1 'timestamp="[^"]*"' "$run/junit.xml" 2>/dev/null | cut -d'"' -f2)
 [ -n "$started" ] && echo "guest: pytest's session started $(( $(date -d "$started" +%s) - t )) s" \
     "after its launch, ended $(( $(date +%s) - t )) s after it"
+echo "guest: frames dropped at the CPUs' backlogs during the tests: $(softnet_drops)"
 # in the VM every vcan test must run: a skip there is a broken set-up, not a missing kernel
 if [ "$rc" -eq 0 ] && grep -q 'skipped="[1-9]' "$run/junit.xml"; then
     echo "guest: FAILED: vcan tests skipped in the VM (see the summary above)"

@@ -45,6 +45,15 @@ FD_CHANNEL = os.environ.get("HIL_VCAN_FD_CHANNEL", "vcan1")
 REQUIRED = os.environ.get("HIL_VCAN_REQUIRED") == "1"
 #: generous: a process's start-up (imports, numba cache) takes tens of seconds when emulated
 START_TIMEOUT_S = 600.0
+#: set by scripts/_vcan_guest.sh when the VM's CPU is emulated (TCG: 10-50x slower)
+EMULATED = os.environ.get("HIL_VCAN_EMULATED") == "1"
+#: what hil needs on an emulated CPU, as ``--set`` overrides of the target (``hil demo`` hands
+#: them to its ECU process too). No SCHED_FIFO: a loop that can never keep its period never
+#: sleeps, and at FIFO priority it leaves the readers, the test and the kernel's softirq thread 5 %
+#: of its CPU. No receive time budget per tick (``io.rx_budget_s``, 20 us, sized for a native 4-7
+#: us per frame): the emulated first frame uses it up, so the target read one frame per tick,
+#: fewer than the ECU sends, and frames injected late in the run were still queued at its end.
+EMULATED_SETTINGS = ("realtime.sched_fifo=false", "io.rx_budget_s=0") if EMULATED else ()
 
 DB = cantools.database.load_file(str(default_dbc_path()))
 FRAME_ID = {m.name: m.frame_id for m in DB.messages}
@@ -104,6 +113,12 @@ def tc(*args: str) -> None:
 def hil(*args: str) -> list[str]:
     """The command line of ``python -m hil ARGS``."""
     return [PYTHON, "-m", "hil", *args]
+
+
+def target_settings() -> list[str]:
+    """The ``--set`` options of every target run here: the short runs' ring, and on an emulated
+    CPU :data:`EMULATED_SETTINGS`."""
+    return [arg for override in (RING_OVERRIDE, *EMULATED_SETTINGS) for arg in ("--set", override)]
 
 
 class Proc:

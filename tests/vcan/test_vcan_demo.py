@@ -38,7 +38,6 @@ import pytest
 from .conftest import (
     DB,
     FRAME_ID,
-    RING_OVERRIDE,
     START_TIMEOUT_S,
     Proc,
     Timeline,
@@ -48,6 +47,7 @@ from .conftest import (
     hil,
     logged_frames,
     need,
+    target_settings,
     tx_sent,
     wait_for_frame,
 )
@@ -109,7 +109,7 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
         injector.start()
         demo = Proc(hil("demo", "--duration", str(DURATION_S), "--report", "report.json",
                         "--log", "log.csv", "--record-period", str(RECORD_PERIOD_S),
-                        "--set", RING_OVERRIDE),
+                        *target_settings()),
                     tmp / "demo.out", tmp)
         code = demo.wait(START_TIMEOUT_S * 2 + DURATION_S)
         timeline.mark("demo ended")

@@ -14,14 +14,15 @@ runs, the test, in this order:
    The target must count that per frame (``buffer_full``), never raise, and go on sending once
    the discipline is gone.
 3. **The interface going down** (``ip link set DEV down``, then ``up``): sends fail with ENETDOWN
-   and the socket reports the event once on receive; the target counts both, never stops, and its
-   frames come back on the bus when the link is up again.
+   (and the socket's pending ENETDOWN event goes to its next call, for the target a send: a
+   socket that only reads, as candump's, gets it on receive); the target counts each failed
+   send, never stops, and its frames come back on the bus when the link is up again.
 
 Then the test stops the target (SIGTERM: it ends the run cleanly and writes its report). One
 process for the three acts, because a target's start and end cost about a minute each on the
 VM's emulated CPU. The acts stay apart in the report: each fills counters of its own kind
-(``bad_length``; ``buffer_full``, which only ENOBUFS gives; ``can_error``/``os_error`` and
-``rx_bus_errors``, which only the downed link gives), so a misclassified error shows as a zero.
+(``bad_length``; ``buffer_full``, which only ENOBUFS gives; ``can_error``/``os_error``, which
+only the downed link gives), so a misclassified error shows as a zero.
 The kernel loops a frame back to the other sockets (candump) when the queue takes it, not when
 netem releases it, and a frame refused (ENOBUFS, ENETDOWN) reaches nobody: so candump holds
 exactly the frames the target counted as sent. Counts only: no period or rate is asserted.
@@ -41,7 +42,6 @@ import pytest
 
 from .conftest import (
     FRAME_ID,
-    RING_OVERRIDE,
     START_TIMEOUT_S,
     Proc,
     Timeline,
@@ -50,6 +50,7 @@ from .conftest import (
     hil,
     ip,
     own_vcan,
+    target_settings,
     tc,
     tx_sent,
     wait_for_frame,
@@ -100,7 +101,7 @@ def link_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
         # no signal log, a coarse record: the run's length is the test's, not --duration's
         proc = Proc(hil("run", "-i", "socketcan", "-c", channel, "--fd", "--duration",
                         str(RUN_LIMIT_S), "--record-period", "0.1", "--report", "report.json",
-                        "--set", RING_OVERRIDE), tmp / "run.out", tmp)
+                        *target_settings()), tmp / "run.out", tmp)
         try:
             done = _acts(channel, timeline)
         finally:
@@ -157,6 +158,5 @@ def test_interface_down_mid_run_is_counted_and_recovered(link_run: dict[str, Any
     tx = report["can"]["tx"]
     down_errors = sum(c["can_error"] + c["os_error"] for c in tx.values())
     assert down_errors > 0, tx  # ENETDOWN on send while the link was down
-    assert report["can"]["rx_bus_errors"] >= 1, report["can"]  # the socket's ENETDOWN, once read
     print(f"\nlink down: {down_errors} send errors, {report['can']['rx_bus_errors']} receive "
           f"errors, {sum(c['sent'] for c in tx.values())} sent")
