@@ -43,10 +43,6 @@ ip -brief link show type vcan
 # bursts; with the default receive queue (212992 bytes) the kernel dropped two thirds of the
 # target's frames at such a reader: give every socket a queue of 32 MiB
 sysctl -q -w net.core.rmem_default=33554432 net.core.rmem_max=33554432
-# a frame sent is handed to the other sockets through the CPU's backlog (the kernel drops beyond
-# netdev_max_backlog, 1000, uncounted by the sender): on the emulated CPU the softirq that empties
-# it runs late, and candump missed a frame the target had sent
-sysctl -q -w net.core.netdev_max_backlog=100000
 softnet_drops() {  # frames dropped at the CPUs' backlogs since boot (/proc/net/softnet_stat, hex)
     local n=0 _a b _rest
     while read -r _a b _rest; do n=$(( n + 16#$b )); done </proc/net/softnet_stat

@@ -48,12 +48,17 @@ START_TIMEOUT_S = 600.0
 #: set by scripts/_vcan_guest.sh when the VM's CPU is emulated (TCG: 10-50x slower)
 EMULATED = os.environ.get("HIL_VCAN_EMULATED") == "1"
 #: what hil needs on an emulated CPU, as ``--set`` overrides of the target (``hil demo`` hands
-#: them to its ECU process too). No SCHED_FIFO: a loop that can never keep its period never
-#: sleeps, and at FIFO priority it leaves the readers, the test and the kernel's softirq thread 5 %
-#: of its CPU. No receive time budget per tick (``io.rx_budget_s``, 20 us, sized for a native 4-7
-#: us per frame): the emulated first frame uses it up, so the target read one frame per tick,
-#: fewer than the ECU sends, and frames injected late in the run were still queued at its end.
-EMULATED_SETTINGS = ("realtime.sched_fifo=false", "io.rx_budget_s=0") if EMULATED else ()
+#: them to its ECU process too), so that the target reads what reaches it within the run:
+#:
+#: - reading on ticks that send (``realtime.rx_on_tx_ticks``): every emulated tick is late, so
+#:   frames are due at each and, by default, a tick that sends does not read: the demo's target
+#:   read 43 of the ECU's ~2000 commands and none of the injected frames;
+#: - no receive time budget per tick (``io.rx_budget_s``, 20 us, sized for a native 4-7 us per
+#:   frame): the emulated first frame uses it up, one frame per tick;
+#: - no SCHED_FIFO: a loop that can never keep its period never sleeps, and at FIFO priority it
+#:   leaves the readers, the test and the kernel's softirq thread 5 % of its CPU.
+EMULATED_SETTINGS = ("realtime.rx_on_tx_ticks=true", "io.rx_budget_s=0",
+                     "realtime.sched_fifo=false") if EMULATED else ()
 
 DB = cantools.database.load_file(str(default_dbc_path()))
 FRAME_ID = {m.name: m.frame_id for m in DB.messages}
@@ -222,6 +227,15 @@ class Timeline:
 
     def __str__(self) -> str:
         return f"{self.name}: " + ", ".join(f"{label} +{t:.0f} s" for label, t in self.marks)
+
+
+def softnet_dropped() -> int:
+    """Frames the kernel dropped at its CPUs' receive backlogs since boot (``/proc/net/
+    softnet_stat``, 2nd column, hex). A frame sent on a vcan reaches the other sockets through
+    this backlog; one sent as the interface goes down is dropped there, after its sender counted
+    it as sent."""
+    with open("/proc/net/softnet_stat") as f:
+        return sum(int(line.split()[1], 16) for line in f)
 
 
 def tx_sent(report: dict[str, Any]) -> dict[int, int]:

@@ -28,6 +28,7 @@ import re
 import signal
 import threading
 from collections.abc import Iterator
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -104,13 +105,16 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     done: list[str] = []
     injector = threading.Thread(target=_inject, args=(stop, done), daemon=True)
     try:
-        logger.wait_for("Connected to")
-        timeline.mark("logger connected")
         injector.start()
+        # the demo starts beside the logger: its first frame (the ECU's) comes a minute later
+        # when emulated, seconds later natively; the fixture checks the logger was first
         demo = Proc(hil("demo", "--duration", str(DURATION_S), "--report", "report.json",
                         "--log", "log.csv", "--record-period", str(RECORD_PERIOD_S),
                         *target_settings()),
                     tmp / "demo.out", tmp)
+        started = logger.wait_for(r"Can Logger \(Started on ([^)]+)\)")
+        logger_started_s = datetime.fromisoformat(started.group(1)).timestamp()  # local time
+        timeline.mark("logger connected")
         code = demo.wait(START_TIMEOUT_S * 2 + DURATION_S)
         timeline.mark("demo ended")
         injector.join(timeout=30)
@@ -124,6 +128,10 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     timeline.mark("readers stopped")
     logged = logged_frames(tmp / "bus.asc")
     counts = candump_counts(dump.text())
+    first = re.search(r"^\((\d+\.\d+)\)", dump.text(), re.MULTILINE)
+    assert first and logger_started_s < float(first.group(1)), (
+        f"can.logger started recording at {logger_started_s}, after the first frame on vcan0 "
+        f"({first and first.group(1)}): its record cannot hold every frame")
     timeline.mark("recordings read")
     timeline.loop(report)
     print(f"\n{timeline}")

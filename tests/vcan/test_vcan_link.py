@@ -25,7 +25,9 @@ VM's emulated CPU. The acts stay apart in the report: each fills counters of its
 only the downed link gives), so a misclassified error shows as a zero.
 The kernel loops a frame back to the other sockets (candump) when the queue takes it, not when
 netem releases it, and a frame refused (ENOBUFS, ENETDOWN) reaches nobody: so candump holds
-exactly the frames the target counted as sent. Counts only: no period or rate is asserted.
+exactly the frames the target counted as sent, but for one the kernel took as the link went down
+and dropped on its way to the other sockets (seen once in two VM runs), which the kernel counts
+(``/proc/net/softnet_stat``). Counts only: no period or rate is asserted.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from .conftest import (
     hil,
     ip,
     own_vcan,
+    softnet_dropped,
     target_settings,
     tc,
     tx_sent,
@@ -97,6 +100,7 @@ def link_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
     tmp = tmp_path_factory.mktemp("link")
     timeline = Timeline("link fixture")
     with own_vcan(mtu=72) as channel:
+        dropped_before = softnet_dropped()
         dump = candump(channel, tmp / "candump.log", tmp)
         # no signal log, a coarse record: the run's length is the test's, not --duration's
         proc = Proc(hil("run", "-i", "socketcan", "-c", channel, "--fd", "--duration",
@@ -109,11 +113,13 @@ def link_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any
             timeline.mark("target ended")
             time.sleep(0.5)  # the last frames reach candump
             dump.stop(signal.SIGINT)
+            dropped = softnet_dropped() - dropped_before
     assert code == 0, proc.text()
     report = json.loads((tmp / "report.json").read_text())
     timeline.loop(report)
     print(f"\n{timeline}")
-    yield {"report": report, "done": done, "out": proc.text(), "candump": dump.text()}
+    yield {"report": report, "done": done, "out": proc.text(), "candump": dump.text(),
+           "dropped": dropped}
 
 
 def _tx_identity(tx: dict[str, dict[str, int]]) -> None:
@@ -135,8 +141,11 @@ def test_target_on_an_fd_bus(link_run: dict[str, Any]) -> None:
     sent = tx_sent(report)
     dumped = candump_counts(text)
     assert sent[FRAME_ID["HIL_Engine1"]] > 0
-    for frame_id, n in sent.items():  # the classic frames, on the FD bus, each seen
-        assert dumped[frame_id] == n, (hex(frame_id), dumped, sent)
+    # the classic frames, on the FD bus, each seen; except those the kernel dropped on their
+    # way to the other sockets, which a frame sent as the link goes down is (counted by it)
+    missing = {hex(i): n - dumped[i] for i, n in sent.items() if dumped[i] != n}
+    assert all(n > 0 for n in missing.values()), (missing, dumped, sent)  # none seen twice
+    assert sum(missing.values()) == link_run["dropped"], (missing, link_run["dropped"])
     fd = [m.groups() for line in text.splitlines() if (m := _FD_LINE.match(line))]
     assert fd == [(f"{FRAME_ID['ECU_Command']:03X}", "00" * 64)], fd  # ours, 64 bytes, once
     assert "DROPCOUNT" not in text
