@@ -14,6 +14,7 @@ root; inside the VM (``HIL_VCAN_REQUIRED=1``) a missing prerequisite is a failur
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -24,6 +25,7 @@ import time
 import uuid
 from collections import Counter
 from collections.abc import Iterator
+from datetime import datetime
 from pathlib import Path
 from typing import IO, Any
 
@@ -43,6 +45,20 @@ FD_CHANNEL = os.environ.get("HIL_VCAN_FD_CHANNEL", "vcan1")
 REQUIRED = os.environ.get("HIL_VCAN_REQUIRED") == "1"
 #: generous: a process's start-up (imports, numba cache) takes tens of seconds when emulated
 START_TIMEOUT_S = 600.0
+#: set by scripts/_vcan_guest.sh when the VM's CPU is emulated (TCG: 10-50x slower)
+EMULATED = os.environ.get("HIL_VCAN_EMULATED") == "1"
+#: what hil needs on an emulated CPU, as ``--set`` overrides of the target (``hil demo`` hands
+#: them to its ECU process too), so that the target reads what reaches it within the run:
+#:
+#: - reading on ticks that send (``realtime.rx_on_tx_ticks``): every emulated tick is late, so
+#:   frames are due at each and, by default, a tick that sends does not read: the demo's target
+#:   read 43 of the ECU's ~2000 commands and none of the injected frames;
+#: - no receive time budget per tick (``io.rx_budget_s``, 20 us, sized for a native 4-7 us per
+#:   frame): the emulated first frame uses it up, one frame per tick;
+#: - no SCHED_FIFO: a loop that can never keep its period never sleeps, and at FIFO priority it
+#:   leaves the readers, the test and the kernel's softirq thread 5 % of its CPU.
+EMULATED_SETTINGS = ("realtime.rx_on_tx_ticks=true", "io.rx_budget_s=0",
+                     "realtime.sched_fifo=false") if EMULATED else ()
 
 DB = cantools.database.load_file(str(default_dbc_path()))
 FRAME_ID = {m.name: m.frame_id for m in DB.messages}
@@ -69,15 +85,18 @@ def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=30)
 
 
-@pytest.fixture
-def own_vcan() -> Iterator[str]:
-    """A vcan of this test's own (classic CAN), deleted afterwards; needs root and ``ip``."""
+@contextlib.contextmanager
+def own_vcan(mtu: int = 16) -> Iterator[str]:
+    """A vcan of the caller's own, deleted afterwards; needs root and ``ip``.
+
+    :param mtu: 16 for classic CAN, 72 for CAN FD.
+    """
     need(os.geteuid() == 0 and shutil.which("ip") is not None,
          "an interface of the test's own needs root and iproute2")
     need(vcan_available("vcan0"), "no vcan module here (vcan0 is missing)")
     name = f"vct{uuid.uuid4().hex[:6]}"  # interface names are at most 15 characters
     _ip("link", "add", name, "type", "vcan")
-    _ip("link", "set", name, "mtu", "16")
+    _ip("link", "set", name, "mtu", str(mtu))
     _ip("link", "set", "up", name)
     try:
         yield name
@@ -99,6 +118,12 @@ def tc(*args: str) -> None:
 def hil(*args: str) -> list[str]:
     """The command line of ``python -m hil ARGS``."""
     return [PYTHON, "-m", "hil", *args]
+
+
+def target_settings() -> list[str]:
+    """The ``--set`` options of every target run here: the short runs' ring, and on an emulated
+    CPU :data:`EMULATED_SETTINGS`."""
+    return [arg for override in (RING_OVERRIDE, *EMULATED_SETTINGS) for arg in ("--set", override)]
 
 
 class Proc:
@@ -151,9 +176,12 @@ class Proc:
 
 
 def candump(channel: str, out: Path, cwd: Path) -> Proc:
-    """``candump -L`` (can-utils) on ``channel``: one ``(t) chan ID#DATA`` line per frame."""
+    """``candump -L`` (can-utils) on ``channel``: one ``(t) chan ID#DATA`` line per frame
+    (``ID##FDATA`` for CAN FD). ``-D``: it stays on when the interface goes down (without it,
+    candump ends at the first ENETDOWN); ``-d``: it reports frames the kernel dropped at its
+    socket (``DROPCOUNT`` lines), so a short count says why."""
     need(shutil.which("candump") is not None, "candump not found (apt-get install can-utils)")
-    return Proc(["candump", "-L", channel], out, cwd)
+    return Proc(["candump", "-L", "-D", "-d", channel], out, cwd)
 
 
 _CANDUMP_LINE = re.compile(r"^\(\d+\.\d+\)\s+\S+\s+([0-9A-Fa-f]+)#")
@@ -169,10 +197,45 @@ def candump_counts(text: str) -> Counter[int]:
     return counts
 
 
-def logger_counts(path: Path) -> Counter[int]:
-    """Data frames per arbitration id in a python-can log file (``can.logger -f``)."""
-    return Counter(m.arbitration_id for m in can.LogReader(str(path))
-                   if not m.is_error_frame and not m.is_remote_frame)
+def logged_frames(path: Path) -> list[can.Message]:
+    """The data frames of a python-can log file (``can.logger -f``), in the order recorded."""
+    return [m for m in can.LogReader(str(path)) if not m.is_error_frame and not m.is_remote_frame]
+
+
+def frame_counts(msgs: list[can.Message]) -> Counter[int]:
+    """Frames per arbitration id."""
+    return Counter(m.arbitration_id for m in msgs)
+
+
+class Timeline:
+    """Wall-time marks of a fixture's run, printed as one line: where the emulated guest's minutes
+    go (process start-up, the loop, the report and log at the end, the readers' parsing)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.t0 = time.time()
+        self.marks: list[tuple[str, float]] = []
+
+    def mark(self, label: str, at: float | None = None) -> None:
+        """Note ``label`` now (or at the epoch time ``at``)."""
+        self.marks.append((label, (time.time() if at is None else at) - self.t0))
+
+    def loop(self, report: dict[str, Any]) -> None:
+        """Note the target's loop start and end, from its report."""
+        for key in ("start", "end"):
+            self.mark(f"loop {key}", datetime.fromisoformat(report["run"][key]).timestamp())
+
+    def __str__(self) -> str:
+        return f"{self.name}: " + ", ".join(f"{label} +{t:.0f} s" for label, t in self.marks)
+
+
+def softnet_dropped() -> int:
+    """Frames the kernel dropped at its CPUs' receive backlogs since boot (``/proc/net/
+    softnet_stat``, 2nd column, hex). A frame sent on a vcan reaches the other sockets through
+    this backlog; one sent as the interface goes down is dropped there, after its sender counted
+    it as sent."""
+    with open("/proc/net/softnet_stat") as f:
+        return sum(int(line.split()[1], 16) for line in f)
 
 
 def tx_sent(report: dict[str, Any]) -> dict[int, int]:
