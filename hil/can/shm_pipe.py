@@ -39,12 +39,11 @@ import os
 import re
 import select
 import struct
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from hil.can.shm_wait import CHUNK_S
+from hil.can.shm_wait import wait_flagged
 
 #: file-name prefix of every wake FIFO (not ``hil_shm.``: those are the segments)
 WAKE_PREFIX = "hil_shm_wake."
@@ -213,21 +212,10 @@ def wait_pipe(poll: Callable[[], T | None], fifo: WakeFifo, raise_flag: Callable
     :param raise_flag: sets this node's wait flag (:data:`FLAG_PIPE` or 0) followed by a full
         barrier (see the module docstring).
     """
-    deadline = None if timeout is None else time.monotonic() + timeout
-    raise_flag(FLAG_PIPE)  # a writer publishing after this writes a byte to our FIFO
-    try:
-        while True:
-            got = poll()
-            if got is not None:
-                return got
-            left = CHUNK_S if deadline is None else deadline - time.monotonic()
-            if left <= 0:
-                return None
-            fifo.sleep(min(left, CHUNK_S))
-            fifo.drain()  # bytes written after this wake us once more at worst
-    finally:
-        if still_open():
-            try:
-                raise_flag(0)
-            except (ValueError, IndexError, OSError):  # shut down by another thread meanwhile
-                pass
+    def sleep(_: None, seconds: float) -> None:
+        fifo.sleep(seconds)
+        fifo.drain()  # bytes written after this wake us once more at worst
+
+    # a writer publishing after the flag is up writes a byte to our FIFO
+    return wait_flagged(poll, lambda up: raise_flag(FLAG_PIPE if up else 0), lambda: None, sleep,
+                        timeout, still_open)

@@ -37,6 +37,7 @@ _INT_MAX = 0x7FFFFFFF
 CHUNK_S = 0.1
 
 T = TypeVar("T")
+W = TypeVar("W")
 
 
 _PR_SET_TIMERSLACK = 29
@@ -105,6 +106,38 @@ def futex_for(mm: mmap.mmap, word_offset: int) -> Futex | None:
     return Futex(mm, word_offset, syscall, nr)
 
 
+def wait_flagged(poll: Callable[[], T | None], set_flag: Callable[[bool], None],
+                 prepare: Callable[[], W], sleep: Callable[[W, float], None],
+                 timeout: float | None, still_open: Callable[[], bool]) -> T | None:
+    """The waiting reader's loop of both wake-ups (futex here, the FIFO in
+    :mod:`hil.can.shm_pipe`): raise the wait flag, then until ``poll()`` gives something or
+    ``timeout`` passes (None: never): ``prepare()``, ``poll()``, ``sleep(prepared, seconds)``
+    (at most :data:`CHUNK_S` at a time); the flag goes down at the end.
+
+    :param set_flag: raises (True) or lowers (False) this node's wait flag, with a full barrier.
+    :param prepare: what the sleep needs from before the poll (the futex word: a frame published
+        after it was read changes the word, and FUTEX_WAIT returns at once).
+    """
+    deadline = None if timeout is None else time.monotonic() + timeout
+    set_flag(True)  # a writer publishing after this sees the flag and wakes us
+    try:
+        while True:
+            token = prepare()
+            got = poll()
+            if got is not None:
+                return got
+            left = CHUNK_S if deadline is None else deadline - time.monotonic()
+            if left <= 0:
+                return None
+            sleep(token, min(left, CHUNK_S))
+    finally:
+        if still_open():
+            try:
+                set_flag(False)
+            except (ValueError, IndexError, OSError):  # shut down by another thread meanwhile
+                pass
+
+
 def wait_futex(poll: Callable[[], T | None], futex: Futex, set_waiting: Callable[[bool], None],
                expected: Callable[[], int], timeout: float | None,
                still_open: Callable[[], bool]) -> T | None:
@@ -113,24 +146,7 @@ def wait_futex(poll: Callable[[], T | None], futex: Futex, set_waiting: Callable
     :param set_waiting: raises/lowers this node's wait flag (see the module docstring).
     :param expected: the futex word's value now (read before each ``poll``).
     """
-    deadline = None if timeout is None else time.monotonic() + timeout
-    set_waiting(True)  # a writer publishing after this sees the flag and wakes us
-    try:
-        while True:
-            word = expected()
-            got = poll()
-            if got is not None:
-                return got
-            left = CHUNK_S if deadline is None else deadline - time.monotonic()
-            if left <= 0:
-                return None
-            futex.wait(word, left)
-    finally:
-        if still_open():
-            try:
-                set_waiting(False)
-            except (ValueError, IndexError):  # shut down by another thread meanwhile
-                pass
+    return wait_flagged(poll, set_waiting, expected, futex.wait, timeout, still_open)
 
 
 def sleep_poll(poll: Callable[[], T | None], timeout: float | None,

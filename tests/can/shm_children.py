@@ -64,11 +64,10 @@ def ponger(channel: str, wait: str, chunk_s: float, n_rounds: int, ready: Any) -
     """Attach with ``wait``, every sleep capped at ``chunk_s``; answer each of ``n_rounds`` pings
     with a pong carrying its data, after a short spin that varies from round to round (so the
     pongs land at different points of the pinger's way into its sleep)."""
-    import hil.can.shm_pipe
     import hil.can.shm_wait
     import hil.can.shm_waiting
 
-    for mod in (hil.can.shm_waiting, hil.can.shm_pipe, hil.can.shm_wait):
+    for mod in (hil.can.shm_waiting, hil.can.shm_wait):  # the Python loops read shm_wait.CHUNK_S
         mod.CHUNK_S = chunk_s  # type: ignore[attr-defined]
     with can.Bus(interface="hil_shm", channel=channel, wait=wait) as bus:
         ready.set()

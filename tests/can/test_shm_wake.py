@@ -66,7 +66,7 @@ def test_a_pipe_waiter_makes_one_fifo_on_its_first_sleep(channel: str) -> None:
 @pytest.mark.parametrize("wait", ["pipe", "futex"])
 def test_no_wake_up_is_lost_in_a_ping_pong_of_short_waits(channel: str, wait: str,
                                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    for mod in (hil.can.shm_waiting, hil.can.shm_pipe, hil.can.shm_wait):
+    for mod in (hil.can.shm_waiting, hil.can.shm_wait):  # the Python loops read shm_wait.CHUNK_S
         monkeypatch.setattr(mod, "CHUNK_S", LONG_CHUNK_S)
     with ShmBus(channel, wait=wait) as bus:
         ready = CTX.Event()
