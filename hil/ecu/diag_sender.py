@@ -51,7 +51,8 @@ class DiagSender:
                    "limp_home": 1.0 if f.limp else 0.0}
         values = self._values
         for i, q in enumerate(self.quantities):
-            values[i] = float(slots[q]) if q in slots else content[q]
+            # a slot beyond the codes the frame carries (ecu.diagnosis.mil_codes) reads 0: no code
+            values[i] = float(slots.get(q, 0)) if q in DTC_SLOTS else content[q]
         if self._modulus:
             values[-1] = self._alive
             self._alive = (self._alive + 1) % self._modulus

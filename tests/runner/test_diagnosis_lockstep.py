@@ -158,3 +158,15 @@ def test_fault_free_drive_sets_no_dtc(cfg: Config) -> None:
     assert _set_times(r) == {}
     assert r.info["can"]["dtcs_set"] == {}
     assert r.info["can"]["rx"]["ECU_Diag"]["accepted"] >= 600  # 100 ms for 60 s: it was sent
+
+
+def test_one_code_per_frame_still_sends_ecu_diag(part_load: Any, tmp_path: Any) -> None:
+    """``ecu.diagnosis.mil_codes: 1``: the frame's other code slots read 0 (no code)."""
+    from hil.config import load_config
+
+    layer = tmp_path / "one_code.yaml"
+    layer.write_text("ecu:\n  diagnosis:\n    mil_codes: 1\n")
+    cfg1 = load_config([layer])
+    r = _run(cfg1, part_load, [{"at_s": AT_S, "target": "sensors.map", "kind": "short_to_ground"}])
+    assert list(_set_times(r)) == ["P0107"]
+    assert r.info["can"]["rx"]["ECU_Diag"]["accepted"] > 0
