@@ -165,7 +165,11 @@ def advance(
         sensor_step_gains(ss, sp, gains, y, dt_s)
         step_index += 1
         if step_index == snap_step:
-            sensor.snap[:] = ss
+            # a loop, not ``snap[:] = ss``: the slice assignment's shape-error path (string
+            # formatting) costs seconds of the first compile
+            snap = sensor.snap
+            for i in range(ss.shape[0]):
+                snap[i] = ss[i]
         if rec_every > 0 and step_index % rec_every == 0:
             rec_row = record_row(rec, rec_row, y, ss, extra)
     counters[C_STEP] = step_index

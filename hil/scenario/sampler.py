@@ -70,8 +70,8 @@ def scenario_time(t_s: float, loop_period_s: float) -> float:
 
 @njit(cache=True)
 def span_at(
-    t_s: np.ndarray, values: np.ndarray, lo: int, hi: int, x: float, hint: int
-) -> tuple[float, int]:
+    t_s: np.ndarray, values: np.ndarray, lo: int, hi: int, x: float, hint: int | np.int64
+) -> tuple[float, int | np.int64]:
     """``np.interp(x, t_s[lo:hi], values[lo:hi])`` without slicing, from a segment hint.
 
     :param t_s: breakpoint times (non-decreasing within ``[lo, hi)``, ``hi > lo``).
@@ -142,7 +142,7 @@ def sample_into(
         if hi <= lo:
             out[i] = np.nan
         else:
-            out[i] = span_at(cs_t, cs_v, lo, hi, x, -1)[0]
+            out[i] = span_at(cs_t, cs_v, lo, hi, x, np.int64(-1))[0]  # not a literal: one compile
     return SAMPLE_OK
 
 
