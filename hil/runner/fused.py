@@ -2,8 +2,10 @@
 
 Between two I/O events (a frame due, an ECU step, a command received) nothing in Python needs to
 run, so both clocks hand the steps in between to :func:`advance`. The plant kernel
-(:func:`hil.engine.kernel.step`) and the sensor kernel (:func:`hil.io.sensor_kernel.sensor_step`)
-are the same functions the per-tick path calls; fusing them only removes the Python call overhead.
+(:func:`hil.engine.kernel.step`) and the sensor kernel (:func:`hil.io.sensor_kernel.sensor_step`,
+here as ``sensor_step_gains`` with the lags' gains computed once per call, since the step is
+fixed) are the same functions the per-tick path calls; fusing them only removes the Python call
+overhead.
 
 The arguments come in bundles built once per run (NamedTuples of arrays: fields by name, so no
 two arrays of one type can be swapped silently; numba unboxes them at the cost of their arrays):
