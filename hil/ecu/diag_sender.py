@@ -38,6 +38,12 @@ class DiagSender:
                                is_fd=layout.is_fd, dlc=layout.length,
                                data=bytearray(layout.length))
 
+    def reset(self) -> None:
+        """As at power-on: the next :meth:`due` sends, with the alive counter at 0."""
+        self._alive = 0
+        self._due_s = -math.inf
+        self._signature = None
+
     def due(self, diag: Diagnosis, t_s: float) -> can.Message | None:
         """The encoded frame if it is due at ``t_s``, else None."""
         signature = diag.signature

@@ -186,6 +186,25 @@ class EcuNode:
         if self.e2e is not None:
             self.counts["e2e_rejected"] = 0
 
+    def reset(self) -> None:
+        """Back to power-on, as if just built: no frame received (every input at its default, every
+        arrival at -inf), the controller and the diagnosis cleared, the alive counters, the E2E
+        state and the counts at their start. The map, the decoders and the calibration stay (what
+        makes a new node cost about a millisecond)."""
+        self._latest[:] = np.array(EcuInputs(), dtype=np.float64)
+        self._arrival = [-math.inf] * len(self._arrival)
+        self._now_s = 0.0
+        self.hil_status = {}
+        self._stepped = False
+        self.counts = dict.fromkeys(self.counts, 0)
+        self._alive = 0
+        self.ecu.reset()
+        self.ecu.invalid_frames = 0
+        if self._diag is not None:
+            self._diag.reset()
+        if self.e2e is not None:
+            self.e2e = E2eLink(self.map, "ecu")
+
     def _ages(self, t_s: float) -> tuple[float, float]:
         """``(engine1_age_s, engine2_age_s)``: the age of the oldest frame of each group (0 for a
         group without frames)."""

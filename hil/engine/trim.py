@@ -56,6 +56,14 @@ TRIM_SPEED_MIN_RAD_S = 20.0
 TRIM_SPEED_MAX_RAD_S = 1100.0
 _SCAN_POINTS = 109
 _BISECT_ITERS = 60
+#: bracket width of the sign-only MAP solve, kPa (some ten thousand ulps of an atmosphere)
+_MAP_BRACKET = 1e-10
+#: below this net torque the sign-only solve defers to the exact bisection, N m (about a
+#: thousand times the most the narrow MAP bracket can move the torque)
+_SIGN_MARGIN_NM = 1e-6
+#: relative rounding bound of the manifold balance: a balance beyond this fraction of the flows'
+#: scale has its sign in any rounding (the balance's own error is some 1e-15 of it)
+_FLOW_ROUNDING = 1e-12
 
 
 # Compile time: each njit function here is compiled once and calls the next one (LLVM re-optimises
@@ -154,6 +162,90 @@ def _net_torque(p: EngineParams, u: np.ndarray, w: float) -> float:
 
 
 @njit(cache=True)
+def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
+    """A net torque at speed ``w`` with the sign of :func:`_net_torque`'s (NaN where it is NaN),
+    cheaper: the search for the trim speed only looks at signs.
+
+    Without EGR the MAP balance is solved by the Illinois method (a regula falsi that halves
+    the stale end's value) to a bracket :data:`_MAP_BRACKET` wide, about 20 balances instead of
+    the bisection's 62. The torque there differs from the one at the bisection's MAP by at most
+    the torque's slope in MAP (a few N m/kPa) times that width, some 1e-9 N m. Where it is
+    within :data:`_SIGN_MARGIN_NM` of zero, the torque at the bisection's own MAP decides
+    (:func:`_map_bisection`, which knows the bisection's steps outside the Illinois bracket).
+    So every decision of the search, and the trimmed state, is bit for bit the plain
+    bisection's (``tests/engine/test_trim_search.py`` checks it against the plain search).
+    With EGR the fraction's fixed point needs the exact MAP: the exact torque then.
+    """
+    if u[lay.U_EGR_CDA_M2] > 0.0:
+        return _net_torque(p, u, w)
+    lo0 = lo = p.min_map_kpa
+    hi0 = hi = u[lay.U_PAMB_KPA]
+    f_hi = _steady_point(p, u, w, hi, 0.0)[0]
+    f_lo = f_lo0 = _steady_point(p, u, w, lo, 0.0)[0]
+    if f_hi > 0.0 or f_lo < 0.0:  # the bisection's own test for "no balance"
+        return math.nan
+    # a balance beyond this has its sign whatever the rounding (the flows' scale times 1e-12)
+    margin = _FLOW_ROUNDING * (f_lo - f_hi)
+    # the highest MAP seen with a balance > margin, the lowest with one < -margin: the balance
+    # falls with MAP, so every MAP below (above) has a positive (negative) one
+    sure_pos = lo if f_lo > margin else -math.inf
+    sure_neg = hi if f_hi < -margin else math.inf
+    side = 0  # the end kept twice in a row (-1 low, 1 high): its value is halved
+    for _ in range(_BISECT_ITERS):
+        if hi - lo <= _MAP_BRACKET:
+            break
+        # regula falsi between (lo, f_lo >= 0) and (hi, f_hi <= 0), bisection where it is stuck
+        mid = lo + (hi - lo) * f_lo / (f_lo - f_hi) if f_lo > f_hi else 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        f_mid = _steady_point(p, u, w, mid, 0.0)[0]
+        if f_mid > 0.0:
+            lo, f_lo = mid, f_mid
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+            if f_mid > margin:
+                sure_pos = mid
+        else:
+            hi, f_hi = mid, f_mid
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+            if f_mid < -margin:
+                sure_neg = mid
+    if hi - lo <= _MAP_BRACKET:  # (always seen; a wider one would void the bound)
+        g = _steady_point(p, u, w, 0.5 * (lo + hi), 0.0)[1]
+        if abs(g) > _SIGN_MARGIN_NM:
+            return g
+    pman = _map_bisection(p, u, w, lo0, hi0, f_lo0, sure_pos, sure_neg)
+    return _steady_point(p, u, w, pman, 0.0)[1]
+
+
+@njit(cache=True)
+def _map_bisection(p: EngineParams, u: np.ndarray, w: float, lo: float, hi: float,
+                   f_lo: float, sure_pos: float, sure_neg: float) -> float:
+    """``_map_at``'s bisection without EGR, bit for bit, evaluating only the steps between
+    ``sure_pos`` and ``sure_neg`` (MAPs whose balance is known to be positive / negative, so every
+    MAP below / above them is too); ``f_lo`` is the balance at the start's ``lo``."""
+    lo0 = lo
+    for _ in range(_BISECT_ITERS):
+        mid = 0.5 * (lo + hi)
+        # one ulp apart: the rest would evaluate an end of known sign again and change nothing
+        # (the start's hi has a balance <= 0; its lo one >= 0, and 0 would move hi)
+        if mid == hi or (mid == lo and (lo != lo0 or f_lo > 0.0)):
+            break
+        if mid <= sure_pos:
+            lo = mid
+        elif mid >= sure_neg:
+            hi = mid
+        elif _steady_point(p, u, w, mid, 0.0)[0] > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@njit(cache=True)
 def _set_steady(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, w: float) -> int:
     """Set the states and fill the delay lines for the steady state at speed ``w``."""
     pman, x_egr = _manifold_balance(p, u, w)
@@ -188,12 +280,12 @@ def trim_nb(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float) -> int
     """njit trim to the steady state of constant inputs ``u``; returns a ``TRIM_*`` code."""
     n = _SCAN_POINTS
     dw = (TRIM_SPEED_MAX_RAD_S - TRIM_SPEED_MIN_RAD_S) / (n - 1)
-    g_hi = _net_torque(p, u, TRIM_SPEED_MAX_RAD_S)
+    g_hi = _net_torque_sign(p, u, TRIM_SPEED_MAX_RAD_S)
     w_lo = -1.0
     # scan downwards: the first (highest) crossing from + (below) to - (above) is stable
     for k in range(n - 2, -1, -1):
         w = TRIM_SPEED_MIN_RAD_S + k * dw
-        g = _net_torque(p, u, w)
+        g = _net_torque_sign(p, u, w)
         if g > 0.0 and g_hi <= 0.0:
             w_lo = w
             break
@@ -202,13 +294,20 @@ def trim_nb(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float) -> int
         return TRIM_NO_TORQUE_BALANCE
     lo = w_lo
     hi = w_lo + dw
+    moved_lo = moved_hi = False  # an end set by the loop (its sign there known exactly)
     for _ in range(_BISECT_ITERS):
         mid = 0.5 * (lo + hi)
-        g = _net_torque(p, u, mid)
+        # one ulp apart: the rest of the iterations would evaluate the same end again and
+        # change nothing (an end still where it started is evaluated, as the loop always did)
+        if (mid == lo and moved_lo) or (mid == hi and moved_hi):
+            break
+        g = _net_torque_sign(p, u, mid)
         if g > 0.0:
             lo = mid
+            moved_lo = True
         else:
             hi = mid
+            moved_hi = True
     return _set_steady(st, p, u, dt_s, 0.5 * (lo + hi))
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import can
 
 from hil.config import Config
-from hil.ecu.calibration import calibration_from_config
+from hil.ecu.calibration import EcuCalibration, calibration_from_config
 from hil.ecu.node import EcuNode
 from hil.runner import fused_lockstep, steady_start
 from hil.runner.datapath import DataPath
@@ -78,9 +78,11 @@ def simulate(
     dp.initialise()
     n_total = round(length_s / dp.dt_s)
     # the ECU and its bus are set up, like the data path, before the clock starts
-    if ecu is not None and scenario.initial.mode == "steady":  # under the ECU's t = 0 command
-        steady_start.settle(dp, calibration_from_config(with_fuel_mode(cfg.tree, ecu)))
-    lockstep = None if ecu is None else _Lockstep(dp, ecu, bus_log)
+    # one calibration for the settle and the run's ECU (building it costs about a millisecond)
+    cal = None if ecu is None else calibration_from_config(with_fuel_mode(cfg.tree, ecu))
+    if cal is not None and scenario.initial.mode == "steady":  # under the ECU's t = 0 command
+        steady_start.settle(dp, cal)
+    lockstep = None if ecu is None else _Lockstep(dp, ecu, bus_log, cal=cal)
     # the fused lockstep loop when the run needs no Python data path (hil.runner.fused_lockstep)
     slow_reason = None if lockstep is None else fused_lockstep.unsupported(dp, lockstep.node)
     wall0 = time.perf_counter()
@@ -139,13 +141,15 @@ class _Lockstep:
     times between ECU steps split the run.
     """
 
-    def __init__(self, dp: DataPath, fuel_mode: str, bus_log: str | Path | None = None) -> None:
+    def __init__(self, dp: DataPath, fuel_mode: str, bus_log: str | Path | None = None, *,
+                 cal: EcuCalibration | None = None) -> None:
         self.dp = dp
         self.writer: can.Listener | None = None
         if bus_log is not None:
             Path(bus_log).parent.mkdir(parents=True, exist_ok=True)
             self.writer = can.Logger(str(bus_log))
-        cal = calibration_from_config(with_fuel_mode(dp.cfg.tree, fuel_mode))
+        if cal is None:
+            cal = calibration_from_config(with_fuel_mode(dp.cfg.tree, fuel_mode))
         # the signal map the data path's codec resolved from ``can`` (loading the DBC again
         # cost as much as the whole fused run of the paper example)
         self.node = EcuNode(dp.codec.map, cal)

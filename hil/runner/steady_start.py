@@ -46,13 +46,14 @@ MAX_ITERATIONS: Final = 25
 RELAXATION: Final = 0.6
 
 
-def ecu_command_at_start(dp: DataPath, cal: EcuCalibration, codec: Codec,
+def ecu_command_at_start(dp: DataPath, cal: EcuCalibration | EcuNode, codec: Codec,
                          actuators: ActuatorModel) -> tuple[Commands, bytes]:
     """The command a power-on ECU sends at t = 0 for the plant's current state, as the HIL
     applies it (decoded, clamped), and the frame's bytes.
 
     :param dp: the run's data path, its sensors reset to the plant's outputs.
-    :param cal: the ECU calibration.
+    :param cal: the ECU calibration, or an ECU node of the run's map that is not the run's
+        (it is reset to power-on first: cheaper than building one per call).
     :param codec: a codec of the run's signal map that is not the run's (its counters move).
     :param actuators: an actuator model that is not the run's (it counts clamps).
     """
@@ -60,7 +61,11 @@ def ecu_command_at_start(dp: DataPath, cal: EcuCalibration, codec: Codec,
     measured = np.zeros(sk.N_M)
     sk.adc_sample_packed(dp.sensors.state, dp.sensors.params_array, np.zeros(sk.N_ADC), counts,
                          measured)
-    node = EcuNode(codec.map, cal)
+    if isinstance(cal, EcuNode):
+        node = cal
+        node.reset()
+    else:
+        node = EcuNode(codec.map, cal)
     for i in range(len(codec.sensor_frames)):
         node.on_frame(codec.encode_sensor_frame(i, counts), 0.0)
     frame = node.step(0.0)
@@ -86,7 +91,8 @@ def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIO
     """
     codec = Codec(dp.codec.map, dp.cfg.tree)
     actuators = ActuatorModel(dp.cfg.tree)
-    fed = ecu_command_at_start(dp, cal, codec, actuators)[0]  # at the open-loop trim
+    node = EcuNode(codec.map, cal)  # one power-on ECU, reset for every round
+    fed = ecu_command_at_start(dp, node, codec, actuators)[0]  # at the open-loop trim
     tried: list[Commands] = []
     response = fed
     for n in range(1, max_iterations + 1):
@@ -98,7 +104,7 @@ def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIO
             return n
         _restart_outputs(dp)
         tried.append(fed)
-        response = ecu_command_at_start(dp, cal, codec, actuators)[0]
+        response = ecu_command_at_start(dp, node, codec, actuators)[0]
         if response == fed:  # the plant is trimmed under exactly the command the ECU sends
             return n
         # the next guess: a step towards the response (the pulse width alone, plain, swings
