@@ -61,6 +61,10 @@ _MAP_BRACKET = 1e-10
 #: below this net torque the sign-only solve defers to the exact bisection, N m (about a
 #: thousand times the most the narrow MAP bracket can move the torque)
 _SIGN_MARGIN_NM = 1e-6
+#: a bound on the net torque's slope in MAP, N m/kPa: a thousand times the steepest the engine
+#: models show (about 3 N m/kPa at WOT for the shipped 3.8 L V6; ``test_trim_search.py``
+#: measures it), so that a torque beyond it times the MAP bracket has its sign for sure
+_TORQUE_SLOPE_BOUND = _SIGN_MARGIN_NM / _MAP_BRACKET
 #: relative rounding bound of the manifold balance: a balance beyond this fraction of the flows'
 #: scale has its sign in any rounding (the balance's own error is some 1e-15 of it)
 _FLOW_ROUNDING = 1e-12
@@ -167,13 +171,15 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
     cheaper: the search for the trim speed only looks at signs.
 
     Without EGR the MAP balance is solved by the Illinois method (a regula falsi that halves
-    the stale end's value) to a bracket :data:`_MAP_BRACKET` wide, about 20 balances instead of
-    the bisection's 62. The torque there differs from the one at the bisection's MAP by at most
-    the torque's slope in MAP (a few N m/kPa) times that width, some 1e-9 N m. Where it is
-    within :data:`_SIGN_MARGIN_NM` of zero, the torque at the bisection's own MAP decides
-    (:func:`_map_bisection`, which knows the bisection's steps outside the Illinois bracket).
-    So every decision of the search, and the trimmed state, is bit for bit the plain
-    bisection's (``tests/engine/test_trim_search.py`` checks it against the plain search).
+    the stale end's value). The bisection's MAP lies in every bracket it keeps, so the torque
+    at the newest point is within :data:`_TORQUE_SLOPE_BOUND` times the bracket's width of the
+    torque there: once it is farther than that from zero, its sign is the one the bisection's
+    MAP gives (a handful of balances far from the crossing instead of the bisection's 62).
+    When the bracket is down to :data:`_MAP_BRACKET` without that, the torque at the
+    bisection's own MAP decides (:func:`_map_bisection`, which knows the bisection's steps
+    outside the brackets seen). So every decision of the search, and the trimmed state, is bit
+    for bit the plain bisection's (``tests/engine/test_trim_search.py`` checks it against the
+    plain search).
     With EGR the fraction's fixed point needs the exact MAP: the exact torque then.
     """
     if u[lay.U_EGR_CDA_M2] > 0.0:
@@ -198,7 +204,8 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
         mid = lo + (hi - lo) * f_lo / (f_lo - f_hi) if f_lo > f_hi else 0.5 * (lo + hi)
         if not lo < mid < hi:
             mid = 0.5 * (lo + hi)
-        f_mid = _steady_point(p, u, w, mid, 0.0)[0]
+        r = _steady_point(p, u, w, mid, 0.0)
+        f_mid = r[0]
         if f_mid > 0.0:
             lo, f_lo = mid, f_mid
             if side == -1:
@@ -213,10 +220,10 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
             side = 1
             if f_mid < -margin:
                 sure_neg = mid
-    if hi - lo <= _MAP_BRACKET:  # (always seen; a wider one would void the bound)
-        g = _steady_point(p, u, w, 0.5 * (lo + hi), 0.0)[1]
-        if abs(g) > _SIGN_MARGIN_NM:
-            return g
+        # the bisection's MAP is in [lo, hi] too: the torque there is within the slope bound
+        # times the bracket of this one, so a torque beyond that has the bisection's sign
+        if abs(r[1]) > _TORQUE_SLOPE_BOUND * (hi - lo):
+            return r[1]
     pman = _map_bisection(p, u, w, lo0, hi0, f_lo0, sure_pos, sure_neg)
     return _steady_point(p, u, w, pman, 0.0)[1]
 

@@ -20,7 +20,8 @@ sensor model quantises to (:attr:`Codec.ego`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -282,6 +283,23 @@ class Codec:
         #: the shortest command period, ns (the receiver's timeout is a multiple of it); 0
         #: without a command frame
         self.command_period_ns: int = min((f.period_ns for f in commands.values()), default=0)
+
+    @contextmanager
+    def dry_run(self) -> Iterator[Codec]:
+        """Encode and decode with this codec, then put back everything a run sees: the sent
+        frames' alive counters, pages and payloads and the last decoded commands. For work
+        before the run, such as the steady start's ECU rounds (a second codec would cost more
+        than those rounds)."""
+        sent = [(f.counter_value, f.page, f.table, bytes(f.message.data)) for f in self.tx_frames]
+        decoded = [list(f.values) for f in self.command_frames.values()]
+        try:
+            yield self
+        finally:
+            for f, (counter, page, table, data) in zip(self.tx_frames, sent, strict=True):
+                f.counter_value, f.page, f.table = counter, page, table
+                f.message.data[:] = data  # in place: the payload view writes through it
+            for rx, values in zip(self.command_frames.values(), decoded, strict=True):
+                rx.values[:] = values
 
     @property
     def can_filters(self) -> list[dict[str, Any]]:

@@ -80,9 +80,10 @@ def simulate(
     # the ECU and its bus are set up, like the data path, before the clock starts
     # one calibration for the settle and the run's ECU (building it costs about a millisecond)
     cal = None if ecu is None else calibration_from_config(with_fuel_mode(cfg.tree, ecu))
-    if cal is not None and scenario.initial.mode == "steady":  # under the ECU's t = 0 command
-        steady_start.settle(dp, cal)
     lockstep = None if ecu is None else _Lockstep(dp, ecu, bus_log, cal=cal)
+    if lockstep is not None and scenario.initial.mode == "steady":  # under the ECU's t = 0
+        # command; the run's node does the rounds and is reset to power-on after them
+        steady_start.settle(dp, lockstep.node.cal, node=lockstep.node)
     # the fused lockstep loop when the run needs no Python data path (hil.runner.fused_lockstep)
     slow_reason = None if lockstep is None else fused_lockstep.unsupported(dp, lockstep.node)
     wall0 = time.perf_counter()

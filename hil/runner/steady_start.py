@@ -8,7 +8,7 @@ speed then move away from the trimmed state in the first half second (an A/F exc
 with ``ecu.injector.soi_to_ivc_deg=0``). :func:`settle` iterates instead:
 
 1. the sensors at the trimmed state, sampled without ADC noise, encoded into the HIL's sensor
-   frames and decoded by a fresh ECU node (the ECU's state at power-on, at t = 0);
+   frames and decoded by an ECU node reset to power-on (the ECU's state at t = 0);
 2. its command frame decoded and clamped by the HIL as at run time, and written into the plant
    inputs in the order of :mod:`hil.io.command_input` (command, open-loop slots, scenario);
 3. the plant trimmed again under those inputs;
@@ -18,8 +18,9 @@ travel quantised, so the fixed point is exact; from the second round on, each gu
 :data:`RELAXATION` towards the ECU's answer, rounded to the DBC's resolution), or
 :class:`~hil.errors.ModelError` names the iteration count and the residual. Nothing
 of the run itself is touched but the plant state, its inputs, the sensor state and the first
-record row: the run's ECU node, the codec's alive counters, the noise generator and the counts
-start as they would have.
+record row: the run's ECU node (which does the rounds when it is passed, and is reset to
+power-on after them), the codec's alive counters (a dry run, :meth:`hil.io.codec.Codec.dry_run`),
+the noise generator and the counts start as they would have.
 """
 
 from __future__ import annotations
@@ -52,8 +53,8 @@ def ecu_command_at_start(dp: DataPath, cal: EcuCalibration | EcuNode, codec: Cod
     applies it (decoded, clamped), and the frame's bytes.
 
     :param dp: the run's data path, its sensors reset to the plant's outputs.
-    :param cal: the ECU calibration, or an ECU node of the run's map that is not the run's
-        (it is reset to power-on first: cheaper than building one per call).
+    :param cal: the ECU calibration, or an ECU node of the run's map (it is reset to
+        power-on first: cheaper than building one per call).
     :param codec: a codec of the run's signal map that is not the run's (its counters move).
     :param actuators: an actuator model that is not the run's (it counts clamps).
     """
@@ -73,15 +74,19 @@ def ecu_command_at_start(dp: DataPath, cal: EcuCalibration | EcuNode, codec: Cod
     return cmd, bytes(frame.data)
 
 
-def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIONS) -> int:
+def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIONS, *,
+           node: EcuNode | None = None) -> int:
     """Trim the plant under the ECU's t = 0 command until that command settles.
 
     Call after :meth:`DataPath.initialise` (the open-loop trim is the first guess) and before
     the first step.
 
-    :param dp: the run's data path.
+    :param dp: the run's data path; its codec is used in a dry run
+        (:meth:`~hil.io.codec.Codec.dry_run`: its counters are put back).
     :param cal: the ECU calibration of the run.
     :param max_iterations: trim / ECU step rounds before giving up.
+    :param node: the run's ECU node, to do the rounds with (it is reset to power-on after
+        them); default: a node of its own.
     :returns: the number of trims done.
     :raises ModelError: when the command does not settle, naming the iterations and the
         residual (the change of each command in the last round). When a trim finds no steady
@@ -89,9 +94,18 @@ def settle(dp: DataPath, cal: EcuCalibration, max_iterations: int = MAX_ITERATIO
         calibration under load), the plant starts from the open-loop steady state instead and
         an event ``steady_start_open_loop`` says why: the run then shows what the ECU does.
     """
-    codec = Codec(dp.codec.map, dp.cfg.tree)
-    actuators = ActuatorModel(dp.cfg.tree)
-    node = EcuNode(codec.map, cal)  # one power-on ECU, reset for every round
+    if node is None:
+        node = EcuNode(dp.codec.map, cal)
+    try:
+        with dp.codec.dry_run() as codec:
+            return _settle(dp, node, codec, ActuatorModel(dp.cfg.tree), max_iterations)
+    finally:
+        node.reset()  # the rounds' frames and steps are not the run's
+
+
+def _settle(dp: DataPath, node: EcuNode, codec: Codec, actuators: ActuatorModel,
+            max_iterations: int) -> int:
+    """:func:`settle`'s rounds, with a power-on ECU (reset for each) and a codec in a dry run."""
     fed = ecu_command_at_start(dp, node, codec, actuators)[0]  # at the open-loop trim
     tried: list[Commands] = []
     response = fed

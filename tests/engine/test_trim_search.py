@@ -106,8 +106,9 @@ def test_trim_equals_the_plain_search(label: str, u: np.ndarray) -> None:
 
 
 def test_sign_solve_agrees_with_the_bisection_torque() -> None:
-    """Across the speed range the cheap torque has the exact one's sign and is within the margin
-    of it (the bound the search relies on, with a thousandfold to spare)."""
+    """Across the speed range the cheap torque has the exact one's sign, and is close to it: within
+    the slope bound's share of itself (the slope is a thousandth of the bound, at most), or
+    within the margin's thousandth where it came from the narrowest bracket."""
     p = params()
     u = _inputs(throttle_deg=6.0, load_torque_nm=25.0)
     for w in np.linspace(tr.TRIM_SPEED_MIN_RAD_S, tr.TRIM_SPEED_MAX_RAD_S, 40):
@@ -117,4 +118,18 @@ def test_sign_solve_agrees_with_the_bisection_torque() -> None:
             assert math.isnan(cheap)
             continue
         assert (cheap > 0.0) == (exact > 0.0)
-        assert abs(cheap - exact) <= tr._SIGN_MARGIN_NM / 1000.0
+        assert abs(cheap - exact) <= 1e-3 * abs(cheap) + tr._SIGN_MARGIN_NM / 1000.0
+
+
+def test_torque_slope_in_map_far_below_the_bound() -> None:
+    """The sign rule assumes the net torque changes by less than ``_TORQUE_SLOPE_BOUND`` / 1000
+    N m per kPa of MAP; the steepest slope over speeds, MAPs and loads is well under that."""
+    p = params()
+    steepest = 0.0
+    for u in (c[1] for c in CASES):
+        for w in np.linspace(40.0, 1000.0, 13):
+            for pman in np.linspace(p.min_map_kpa + 1.0, float(u[lay.U_PAMB_KPA]) - 1.0, 13):
+                a = tr._steady_point(p, u, float(w), float(pman) - 0.01, 0.0)[1]
+                b = tr._steady_point(p, u, float(w), float(pman) + 0.01, 0.0)[1]
+                steepest = max(steepest, abs(b - a) / 0.02)
+    assert 0.1 < steepest < tr._TORQUE_SLOPE_BOUND / 1000.0
