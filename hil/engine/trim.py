@@ -65,6 +65,8 @@ _SIGN_MARGIN_NM = 1e-6
 #: models show (about 3 N m/kPa at WOT for the shipped 3.8 L V6; ``test_trim_search.py``
 #: measures it), so that a torque beyond it times the MAP bracket has its sign for sure
 _TORQUE_SLOPE_BOUND = _SIGN_MARGIN_NM / _MAP_BRACKET
+#: the first look at the torque is when the MAP bracket could accept one this large, N m
+_TORQUE_LOOK_NM = 200.0
 #: relative rounding bound of the manifold balance: a balance beyond this fraction of the flows'
 #: scale has its sign in any rounding (the balance's own error is some 1e-15 of it)
 _FLOW_ROUNDING = 1e-12
@@ -166,28 +168,45 @@ def _net_torque(p: EngineParams, u: np.ndarray, w: float) -> float:
 
 
 @njit(cache=True)
+def _balance_no_egr(p: EngineParams, u: np.ndarray, w: float, pman: float) -> float:
+    """``_steady_point(p, u, w, pman, 0.0)[0]`` when ``u`` has no EGR (area 0), bit for bit: the
+    manifold imbalance from the air flows alone (the EGR flow is a zero there), a fifth of the
+    cost of the whole steady point."""
+    m_thr, m_iac, m_leak = air_in_tab(
+        p.tables, p.tc_at, p.tc_n, p.pri_at, p.pri_n, p.pstd_kpa, p.tstd_k, p.max_throttle_kg_s,
+        p.r_j_kg_k, p.psi_choked, u[lay.U_THROTTLE_DEG], u[lay.U_IAC_FLOW_STD_KG_S],
+        p.leak_area_m2 + u[lay.U_LEAK_AREA_M2], u[lay.U_PAMB_KPA], u[lay.U_TAMB_K], pman,
+    )
+    m_port, _ = port_flow_tab(
+        p.tables, p.ve_at, p.ve_nx, p.ve_ny, p.c1_kg_k_kpa_rad, p.tman_k, w, pman
+    )
+    return m_thr + m_iac + m_leak - m_port
+
+
+@njit(cache=True)
 def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
     """A net torque at speed ``w`` with the sign of :func:`_net_torque`'s (NaN where it is NaN),
     cheaper: the search for the trim speed only looks at signs.
 
     Without EGR the MAP balance is solved by the Illinois method (a regula falsi that halves
-    the stale end's value). The bisection's MAP lies in every bracket it keeps, so the torque
-    at the newest point is within :data:`_TORQUE_SLOPE_BOUND` times the bracket's width of the
-    torque there: once it is farther than that from zero, its sign is the one the bisection's
-    MAP gives (a handful of balances far from the crossing instead of the bisection's 62).
-    When the bracket is down to :data:`_MAP_BRACKET` without that, the torque at the
-    bisection's own MAP decides (:func:`_map_bisection`, which knows the bisection's steps
-    outside the brackets seen). So every decision of the search, and the trimmed state, is bit
-    for bit the plain bisection's (``tests/engine/test_trim_search.py`` checks it against the
-    plain search).
-    With EGR the fraction's fixed point needs the exact MAP: the exact torque then.
+    the stale end's value) on the air flows alone (:func:`_balance_no_egr`). The bisection's
+    MAP lies in every bracket it keeps, so the torque at the newest point is within
+    :data:`_TORQUE_SLOPE_BOUND` times the bracket's width of the torque there: once it is
+    farther than that from zero, its sign is the one the bisection's MAP gives. The torque is
+    looked at when the bracket is narrow enough for :data:`_TORQUE_LOOK_NM`, then again when it
+    is narrow enough for half the torque seen. When the bracket is down to
+    :data:`_MAP_BRACKET` without a verdict, the torque at the bisection's own MAP decides
+    (:func:`_map_bisection`, which knows the bisection's steps outside the brackets seen). So
+    every decision of the search, and the trimmed state, is bit for bit the plain bisection's
+    (``tests/engine/test_trim_search.py`` checks it against the plain search). With EGR the
+    fraction's fixed point needs the exact MAP: the exact torque then.
     """
-    if u[lay.U_EGR_CDA_M2] > 0.0:
+    if u[lay.U_EGR_CDA_M2] != 0.0:
         return _net_torque(p, u, w)
     lo0 = lo = p.min_map_kpa
     hi0 = hi = u[lay.U_PAMB_KPA]
-    f_hi = _steady_point(p, u, w, hi, 0.0)[0]
-    f_lo = f_lo0 = _steady_point(p, u, w, lo, 0.0)[0]
+    f_hi = _balance_no_egr(p, u, w, hi)
+    f_lo = f_lo0 = _balance_no_egr(p, u, w, lo)
     if f_hi > 0.0 or f_lo < 0.0:  # the bisection's own test for "no balance"
         return math.nan
     # a balance beyond this has its sign whatever the rounding (the flows' scale times 1e-12)
@@ -196,6 +215,7 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
     # falls with MAP, so every MAP below (above) has a positive (negative) one
     sure_pos = lo if f_lo > margin else -math.inf
     sure_neg = hi if f_hi < -margin else math.inf
+    look_nm = _TORQUE_LOOK_NM  # the torque a look could accept at the current bracket
     side = 0  # the end kept twice in a row (-1 low, 1 high): its value is halved
     for _ in range(_BISECT_ITERS):
         if hi - lo <= _MAP_BRACKET:
@@ -204,8 +224,7 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
         mid = lo + (hi - lo) * f_lo / (f_lo - f_hi) if f_lo > f_hi else 0.5 * (lo + hi)
         if not lo < mid < hi:
             mid = 0.5 * (lo + hi)
-        r = _steady_point(p, u, w, mid, 0.0)
-        f_mid = r[0]
+        f_mid = _balance_no_egr(p, u, w, mid)
         if f_mid > 0.0:
             lo, f_lo = mid, f_mid
             if side == -1:
@@ -220,10 +239,16 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
             side = 1
             if f_mid < -margin:
                 sure_neg = mid
-        # the bisection's MAP is in [lo, hi] too: the torque there is within the slope bound
-        # times the bracket of this one, so a torque beyond that has the bisection's sign
-        if abs(r[1]) > _TORQUE_SLOPE_BOUND * (hi - lo):
-            return r[1]
+        bound_nm = _TORQUE_SLOPE_BOUND * (hi - lo)
+        if bound_nm < look_nm:
+            t = _steady_point(p, u, w, mid, 0.0)[1]
+            if abs(t) > bound_nm:
+                return t
+            look_nm = 0.5 * abs(t)  # nearly the same torque passes once the bracket allows it
+    if hi - lo <= _MAP_BRACKET:  # (always so; a wider one would void the bound)
+        t = _steady_point(p, u, w, 0.5 * (lo + hi), 0.0)[1]
+        if abs(t) > _TORQUE_SLOPE_BOUND * (hi - lo):
+            return t
     pman = _map_bisection(p, u, w, lo0, hi0, f_lo0, sure_pos, sure_neg)
     return _steady_point(p, u, w, pman, 0.0)[1]
 
@@ -245,7 +270,7 @@ def _map_bisection(p: EngineParams, u: np.ndarray, w: float, lo: float, hi: floa
             lo = mid
         elif mid >= sure_neg:
             hi = mid
-        elif _steady_point(p, u, w, mid, 0.0)[0] > 0.0:
+        elif _balance_no_egr(p, u, w, mid) > 0.0:
             lo = mid
         else:
             hi = mid

@@ -133,3 +133,13 @@ def test_torque_slope_in_map_far_below_the_bound() -> None:
                 b = tr._steady_point(p, u, float(w), float(pman) + 0.01, 0.0)[1]
                 steepest = max(steepest, abs(b - a) / 0.02)
     assert 0.1 < steepest < tr._TORQUE_SLOPE_BOUND / 1000.0
+
+
+def test_air_flow_balance_is_the_steady_points_bit_for_bit() -> None:
+    """Without EGR the sign solve balances the air flows alone: the same number, to the bit."""
+    p = params()
+    for u in (c[1] for c in CASES):
+        for w in np.linspace(30.0, 1050.0, 9):
+            for pman in np.linspace(p.min_map_kpa, float(u[lay.U_PAMB_KPA]), 9):
+                full = tr._steady_point(p, u, float(w), float(pman), 0.0)[0]
+                assert tr._balance_no_egr(p, u, float(w), float(pman)) == full
