@@ -153,7 +153,12 @@ def _migrate_override(parts: list[str]) -> list[str]:
 def apply_overrides(
     tree: dict[str, Any], overrides: Iterable[str], origins: dict[str, str]
 ) -> None:
-    """Apply ``--set key.path=value`` overrides in order; the key path must already exist."""
+    """Apply ``--set key.path=value`` overrides in order.
+
+    Every section on the path must exist; the last key may be new (a key the shipped file leaves
+    at its default, such as ``ecu.diagnosis.mil_codes``): the validation that follows refuses it
+    if the schema does not know it, naming the keys it knows there.
+    """
     for text in overrides:
         parts, value = parse_override(text)
         parts = _migrate_override(parts)
@@ -162,7 +167,7 @@ def apply_overrides(
             if not isinstance(node, dict) or part not in node:
                 raise ConfigError(f"--set: {'.'.join(parts[: i + 1])}: unknown key")
             node = node[part]
-        if not isinstance(node, dict) or parts[-1] not in node:
+        if not isinstance(node, dict):
             raise ConfigError(f"--set: {'.'.join(parts)}: unknown key")
         node[parts[-1]] = value
         dotted = ".".join(parts)

@@ -68,8 +68,21 @@ def test_set_errors_name_the_override() -> None:
     assert str(err.value) == (
         "--set: engine.inertia_kg_m2: expected a number > 0 and <= 10 kg m^2, got 'heavy'"
     )
-    with pytest.raises(ConfigError, match=r"^--set: engine.inertia: unknown key$"):
+    with pytest.raises(ConfigError, match=r"^--set: engine\.inertia: unknown key \(known keys "
+                       r"here: af_stoich, .*inertia_kg_m2, .*\)$"):
         load_config(overrides=["engine.inertia=0.1"])
+    with pytest.raises(ConfigError, match=r"^--set: engine\.nosuch: unknown key$"):
+        load_config(overrides=["engine.nosuch.x=0.1"])  # a section on the way must exist
+
+
+def test_set_may_give_a_key_the_shipped_file_leaves_at_its_default() -> None:
+    """``ecu.diagnosis.mil_codes`` is not in the shipped file; ``--set`` sets it all the same,
+    and the section's own validation still refuses a key it does not know."""
+    cfg = load_config(overrides=["ecu.diagnosis.mil_codes=1"])
+    assert cfg.tree["ecu"]["diagnosis"]["mil_codes"] == 1
+    with pytest.raises(ConfigError, match=r"ecu\.diagnosis\.no_such: unknown key \(expected one "
+                       r"of enabled, "):
+        load_config(overrides=["ecu.diagnosis.no_such=1"])
     with pytest.raises(ConfigError, match=r"expected key\.path=value"):
         load_config(overrides=["engine.inertia_kg_m2"])
 

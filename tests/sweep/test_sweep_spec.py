@@ -90,7 +90,8 @@ def test_lhs_one_point_per_stratum() -> None:
     ("scenario: paper_tipin\ngrid: {a: [1]}\ncases: [{a: 1}]\n",
      "S: grid, cases: expected one of grid, cases, random, lhs, not several"),
     ("scenario: paper_tipin\ngrid: {engine.fuel.no_such_key: [1.0]}\n",
-     "S: grid[0]: engine.fuel.no_such_key=1.0: --set: engine.fuel.no_such_key: unknown key"),
+     "S: grid[0]: engine.fuel.no_such_key=1.0: --set: engine.fuel.no_such_key: unknown key "
+     "(known keys here: cmd_to_soi_deg, fast_fraction, slow_tau_s)"),
     ("scenario: paper_tipin\ncases: [{faults.map_sensor.stuck_kpa: 40.0}]\n",
      "S: cases[0]: faults.map_sensor.stuck_kpa=40.0: faults.map_sensor.stuck_kpa: the offline runner "
      "(hil.runner.offline.simulate) does not accept faults yet; remove the faults.* parameters"),
