@@ -145,8 +145,10 @@ def run_demo(args: argparse.Namespace) -> int:
         ecu = subprocess.Popen(ecu_command(args, config))  # says itself when it compiles
         compile_notice("target")
         try:
-            wait_for_ecu(config, ecu, cfg.tree)
-            report = run_target(cfg, config, options)
+            # the target sets up (DBC, trim, kernels) while the ECU process starts; the clock
+            # starts once its first command is on the bus
+            report = run_target(cfg, config, options,
+                                before_start=lambda: wait_for_ecu(config, ecu, cfg.tree))
         finally:
             ecu.terminate()
             try:

@@ -294,12 +294,17 @@ def run_target(
     *,
     bus: can.BusABC | None = None,
     stop_flag: StopFlag | None = None,
+    before_start: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
     """Run the real-time target and return the deadline report (also written when asked).
 
     :param bus_config: keyword arguments for :func:`can.Bus` (ignored when ``bus`` is given).
     :param bus: an already open bus (tests, the demo's in-process virtual bus).
     :param stop_flag: set it from another thread to end the run (default: the loop's own).
+    :param before_start: called once everything is set up and the bus is open, just before the
+        clock starts (the demo waits there for its ECU process's first command, so the ECU's
+        start-up and the target's set-up overlap); a :class:`HilError` it raises ends the call
+        with no report.
     :raises BusError: when the bus cannot be opened.
     :raises RealTimeViolation: under ``on_violation: stop`` (the report is written first).
     """
@@ -344,9 +349,13 @@ def run_target(
         )
     violation: HilError | None = None
     try:
+        if before_start is not None:
+            before_start()
         _discard_queued(raw_bus)
         loop.run(duration_s=duration_s)
     except HilError as err:  # RealTimeViolation under the stop policy: report, then re-raise
+        if loop.result is None:  # before the clock started: nothing to report
+            raise
         violation = err
     finally:
         if restore is not None:
