@@ -8,7 +8,8 @@ Measured side by side in one process, JIT compilation excluded (one warm-up run 
   example with each baseline and a 12 s idle run (issue 3: >= 100x; docs/architecture.md section 4: >= 200x).
 
 The repeats are interleaved (every case once, then again), each figure is the median, and the
-``/ plant`` column is each case's factor over the plant-only one of the same run; the bare
+``/ plant`` column is each case's end-to-end factor over its plant-only twin's of the same round (``(CPU)``:
+the same on the process's CPU time, which a shared host's neighbours do not stretch); the bare
 kernel (``hil.engine.kernel.step`` in an njit loop, as ``scripts/bench_kernel.py`` times it) is
 measured in the same rounds, and the plant-only run's step rate is given as a fraction of it.
 
@@ -133,34 +134,43 @@ def main() -> int:
     factors: list[list[float]] = [[] for _ in CASES]
     end_to_end: list[list[float]] = [[] for _ in CASES]
     ratios: list[list[float]] = [[] for _ in CASES]
+    cpu_ratios: list[list[float]] = [[] for _ in CASES]  # the same on this process's CPU time
+    cpu_s: list[float] = [0.0] * len(CASES)
     bare: list[float] = []
     for _ in range(args.repeat):  # interleaved: every case once per round
         bare.append(_bare_kernel_factor())
         for i, (_, name, ecu, duration_s, record_s, _) in enumerate(CASES):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r = simulate(cfg, scenarios[name], ecu=ecu, duration_s=duration_s,
                          record_period_s=record_s)
             wall = time.perf_counter() - t0
+            cpu_s[i] = time.process_time() - c0  # what a shared host's neighbours do not add
             factors[i].append(float(r.info["realtime_factor"]))  # the run loop alone
             end_to_end[i].append(float(r["time_s"][-1]) / wall)  # with set-up: DBC, trim, buses
         for i in range(len(CASES)):
             ratios[i].append(end_to_end[i][-1] / end_to_end[TWIN[i]][-1])
+            # a case and its twin simulate the same time: the speed ratio is the CPU time's inverse
+            cpu_ratios[i].append(cpu_s[TWIN[i]] / cpu_s[i])
     rows = [{"case": label, "realtime_factor": statistics.median(factors[i]),
              "end_to_end": statistics.median(end_to_end[i]),
-             "end_to_end_over_plant": statistics.median(ratios[i]), "target": target}
+             "end_to_end_over_plant": statistics.median(ratios[i]),
+             "end_to_end_over_plant_cpu": statistics.median(cpu_ratios[i]), "target": target}
             for i, (label, _, _, _, _, target) in enumerate(CASES)]
     print(f"{'case':40s} {'x real time':>12s} {'with set-up':>12s} {'/ plant':>8s} "
-          f"{'target':>8s}")
+          f"{'(CPU)':>6s} {'target':>8s}")
     for row in rows:
         ok = "ok" if row["realtime_factor"] >= row["target"] else "BELOW"
         print(f"{row['case']:40s} {row['realtime_factor']:12.0f} {row['end_to_end']:12.0f} "
-              f"{row['end_to_end_over_plant']:8.2f} {row['target']:8.0f} {ok}")
+              f"{row['end_to_end_over_plant']:8.2f} {row['end_to_end_over_plant_cpu']:6.2f} "
+              f"{row['target']:8.0f} {ok}")
     bare_x = statistics.median(bare)
     plant_over_bare = statistics.median(
         [f / b for f, b in zip(factors[0], bare, strict=True)])
     print(f"bare kernel: {bare_x:.0f}x real time; plant-only run loop / bare kernel: "
           f"{plant_over_bare:.2f} (issue 12: >= 0.70)")
-    print("'/ plant': end to end over the plant-only twin's, same round (issue 12: >= 0.50)")
+    print("'/ plant': end to end over the plant-only twin's, same round (issue 12: >= 0.50); "
+          "'(CPU)': the same on the process's CPU time, which a busy host's neighbours do not "
+          "stretch")
     rows.append({"case": "bare kernel", "realtime_factor": bare_x,
                  "plant_over_bare": plant_over_bare})
     if args.json:

@@ -65,7 +65,8 @@ _SIGN_MARGIN_NM = 1e-6
 #: models show (about 3 N m/kPa at WOT for the shipped 3.8 L V6; ``test_trim_search.py``
 #: measures it), so that a torque beyond it times the MAP bracket has its sign for sure
 _TORQUE_SLOPE_BOUND = _SIGN_MARGIN_NM / _MAP_BRACKET
-#: the first look at the torque is when the MAP bracket could accept one this large, N m
+#: the first sign solve's first look at the torque is when the MAP bracket could accept one
+#: this large, N m (later ones start from half the torque of the point before)
 _TORQUE_LOOK_NM = 200.0
 #: relative rounding bound of the manifold balance: a balance beyond this fraction of the flows'
 #: scale has its sign in any rounding (the balance's own error is some 1e-15 of it)
@@ -184,7 +185,7 @@ def _balance_no_egr(p: EngineParams, u: np.ndarray, w: float, pman: float) -> fl
 
 
 @njit(cache=True)
-def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
+def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float, look_nm: float) -> float:
     """A net torque at speed ``w`` with the sign of :func:`_net_torque`'s (NaN where it is NaN),
     cheaper: the search for the trim speed only looks at signs.
 
@@ -193,8 +194,9 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
     MAP lies in every bracket it keeps, so the torque at the newest point is within
     :data:`_TORQUE_SLOPE_BOUND` times the bracket's width of the torque there: once it is
     farther than that from zero, its sign is the one the bisection's MAP gives. The torque is
-    looked at when the bracket is narrow enough for :data:`_TORQUE_LOOK_NM`, then again when it
-    is narrow enough for half the torque seen. When the bracket is down to
+    looked at when the bracket is narrow enough for ``look_nm`` (the search passes half the
+    torque of its previous point: the torque changes little from one to the next), then again
+    when it is narrow enough for half the torque seen. When the bracket is down to
     :data:`_MAP_BRACKET` without a verdict, the torque at the bisection's own MAP decides
     (:func:`_map_bisection`, which knows the bisection's steps outside the brackets seen). So
     every decision of the search, and the trimmed state, is bit for bit the plain bisection's
@@ -215,7 +217,6 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
     # falls with MAP, so every MAP below (above) has a positive (negative) one
     sure_pos = lo if f_lo > margin else -math.inf
     sure_neg = hi if f_hi < -margin else math.inf
-    look_nm = _TORQUE_LOOK_NM  # the torque a look could accept at the current bracket
     side = 0  # the end kept twice in a row (-1 low, 1 high): its value is halved
     for _ in range(_BISECT_ITERS):
         if hi - lo <= _MAP_BRACKET:
@@ -240,7 +241,7 @@ def _net_torque_sign(p: EngineParams, u: np.ndarray, w: float) -> float:
             if f_mid < -margin:
                 sure_neg = mid
         bound_nm = _TORQUE_SLOPE_BOUND * (hi - lo)
-        if bound_nm < look_nm:
+        if bound_nm < look_nm:  # a torque about the size expected would pass: look
             t = _steady_point(p, u, w, mid, 0.0)[1]
             if abs(t) > bound_nm:
                 return t
@@ -307,17 +308,25 @@ def _set_steady(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, w:
     return TRIM_OK
 
 
+@njit(cache=True, inline="always")
+def _look_after(g: float) -> float:
+    """The first look of the next sign solve: half this torque (the first guess without one)."""
+    return 0.5 * abs(g) if math.isfinite(g) and g != 0.0 else _TORQUE_LOOK_NM
+
+
 @njit(cache=True)
 def trim_nb(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float) -> int:
     """njit trim to the steady state of constant inputs ``u``; returns a ``TRIM_*`` code."""
     n = _SCAN_POINTS
     dw = (TRIM_SPEED_MAX_RAD_S - TRIM_SPEED_MIN_RAD_S) / (n - 1)
-    g_hi = _net_torque_sign(p, u, TRIM_SPEED_MAX_RAD_S)
+    g_hi = _net_torque_sign(p, u, TRIM_SPEED_MAX_RAD_S, _TORQUE_LOOK_NM)
+    look = _look_after(g_hi)
     w_lo = -1.0
     # scan downwards: the first (highest) crossing from + (below) to - (above) is stable
     for k in range(n - 2, -1, -1):
         w = TRIM_SPEED_MIN_RAD_S + k * dw
-        g = _net_torque_sign(p, u, w)
+        g = _net_torque_sign(p, u, w, look)
+        look = _look_after(g)
         if g > 0.0 and g_hi <= 0.0:
             w_lo = w
             break
@@ -333,7 +342,8 @@ def trim_nb(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float) -> int
         # change nothing (an end still where it started is evaluated, as the loop always did)
         if (mid == lo and moved_lo) or (mid == hi and moved_hi):
             break
-        g = _net_torque_sign(p, u, mid)
+        g = _net_torque_sign(p, u, mid, look)
+        look = _look_after(g)
         if g > 0.0:
             lo = mid
             moved_lo = True

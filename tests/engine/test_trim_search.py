@@ -113,7 +113,7 @@ def test_sign_solve_agrees_with_the_bisection_torque() -> None:
     u = _inputs(throttle_deg=6.0, load_torque_nm=25.0)
     for w in np.linspace(tr.TRIM_SPEED_MIN_RAD_S, tr.TRIM_SPEED_MAX_RAD_S, 40):
         exact = _torque_ref(p, u, float(w))
-        cheap = tr._net_torque_sign(p, u, float(w))
+        cheap = tr._net_torque_sign(p, u, float(w), tr._TORQUE_LOOK_NM)
         if math.isnan(exact):
             assert math.isnan(cheap)
             continue
