@@ -379,7 +379,7 @@ class DataPath:
         order = log_columns((*self.output.sensor_columns, *self.output.meas_columns,
                              *CMD_COLUMNS, *self.dtc_columns))
         index = [stored.index(name) for name in order]
-        data = np.ascontiguousarray(self.rec[: self.rec_row][:, index])
+        data = np.take(self.rec[: self.rec_row], index, axis=1)  # C order (a[:, i] is F: 2 copies)
         if self.faults is not None:  # the fault columns, from the windows at each row's time
             t = data[:, order.index("time_s")]
             data = np.hstack([data, self.faults.column_values(t)])
