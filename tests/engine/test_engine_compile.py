@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit, types
 
 from hil.config.loader import load_config
-from hil.engine import delay, flows, fuel, kernel, torque, trim
+from hil.engine import delay, flows, fuel, kernel, steady_balance, torque, trim
 from hil.engine import layout as lay
 from hil.engine.model import EngineModel, default_inputs
 from hil.engine.params import params_from_config
@@ -56,9 +56,9 @@ def test_step_evaluate_and_trim_share_one_compiled_core() -> None:
     assert 3 not in _literal_positions(delay.ring_read)
     # the trim is built from the kernel's own *_tab cores (compiled once, shared with step)
     w = float(m.st.x[kernel.X_SPEED_RAD_S])
-    pman, x_egr = _twin(trim._manifold_balance)(p, u, w)
-    assert len(trim._steady_point.signatures) == 1
-    _twin(trim._steady_point)(p, u, w, pman, x_egr)
+    pman, x_egr = _twin(steady_balance.manifold_balance)(p, u, w)
+    assert len(steady_balance.steady_point.signatures) == 1
+    _twin(steady_balance.steady_point)(p, u, w, pman, x_egr)
     for core in (flows.air_in_tab, flows.port_flow_tab, flows.exhaust_tab, flows.orifice_tab,
                  fuel.injection_tab, torque.indicated_tab, torque.friction_tab, torque.mbt_tab):
         assert len(core.signatures) == 1, core.py_func.__name__

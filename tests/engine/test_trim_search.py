@@ -2,10 +2,10 @@
 
 :func:`hil.engine.trim.trim_nb` decides each step of its speed scan and bisection on the sign of
 the net torque, and gets that sign from a narrow Illinois solve of the MAP balance where the
-torque is clearly away from zero (``_net_torque_sign``). The reference here is the plain search
-in Python, every MAP by the full 60-step bisection, on the same compiled balance
-(``_steady_point``): the trimmed state must be the same to the last bit, and so must the
-verdict where no steady state exists.
+torque is clearly away from zero (:func:`hil.engine.trim_sign.net_torque_sign`). The reference
+here is the plain search in Python, every MAP by the full 60-step bisection, on the same
+compiled balance (:func:`hil.engine.steady_balance.steady_point`): the trimmed state must be the
+same to the last bit, and so must the verdict where no steady state exists.
 """
 
 from __future__ import annotations
@@ -17,17 +17,19 @@ import pytest
 from engine_cases import base_inputs, params
 
 from hil.engine import layout as lay
+from hil.engine import steady_balance as sb
 from hil.engine import trim as tr
+from hil.engine import trim_sign as ts
 from hil.engine.model import EngineModel
 
 
 def _map_ref(p: object, u: np.ndarray, w: float) -> float:
     """The MAP balance by plain bisection (``_map_at`` without EGR), in Python."""
     lo, hi = p.min_map_kpa, float(u[lay.U_PAMB_KPA])  # type: ignore[attr-defined]
-    point = tr._steady_point
+    point = sb.steady_point
     if point(p, u, w, hi, 0.0)[0] > 0.0 or point(p, u, w, lo, 0.0)[0] < 0.0:
         return math.nan
-    for _ in range(tr._BISECT_ITERS):
+    for _ in range(sb.BISECT_ITERS):
         mid = 0.5 * (lo + hi)
         if point(p, u, w, mid, 0.0)[0] > 0.0:
             lo = mid
@@ -38,7 +40,7 @@ def _map_ref(p: object, u: np.ndarray, w: float) -> float:
 
 def _torque_ref(p: object, u: np.ndarray, w: float) -> float:
     pman = _map_ref(p, u, w)
-    return math.nan if not math.isfinite(pman) else tr._steady_point(p, u, w, pman, 0.0)[1]
+    return math.nan if not math.isfinite(pman) else sb.steady_point(p, u, w, pman, 0.0)[1]
 
 
 def _speed_ref(p: object, u: np.ndarray) -> float:
@@ -57,7 +59,7 @@ def _speed_ref(p: object, u: np.ndarray) -> float:
     if w_lo < 0.0:
         return -1.0
     lo, hi = w_lo, w_lo + dw
-    for _ in range(tr._BISECT_ITERS):
+    for _ in range(sb.BISECT_ITERS):
         mid = 0.5 * (lo + hi)
         if _torque_ref(p, u, mid) > 0.0:
             lo = mid
@@ -105,20 +107,25 @@ def test_trim_equals_the_plain_search(label: str, u: np.ndarray) -> None:
     assert np.array_equal(fast.st.hist, ref.st.hist)
 
 
-def test_sign_solve_agrees_with_the_bisection_torque() -> None:
+@pytest.mark.parametrize("warm", [False, True], ids=["cold", "warm"])
+def test_sign_solve_agrees_with_the_bisection_torque(warm: bool) -> None:
     """Across the speed range the cheap torque has the exact one's sign, and is close to it: within
     the slope bound's share of itself (the slope is a thousandth of the bound, at most), or
-    within the margin's thousandth where it came from the narrowest bracket."""
+    within the margin's thousandth where it came from the narrowest bracket; each solve from
+    the whole MAP range (cold), or from the bracket the previous speed's MAP suggests (warm)."""
     p = params()
     u = _inputs(throttle_deg=6.0, load_torque_nm=25.0)
+    memo = ts.new_memo()
     for w in np.linspace(tr.TRIM_SPEED_MIN_RAD_S, tr.TRIM_SPEED_MAX_RAD_S, 40):
         exact = _torque_ref(p, u, float(w))
-        cheap = tr._net_torque_sign(p, u, float(w), tr._TORQUE_LOOK_NM)
+        if not warm:
+            memo = ts.new_memo()
+        cheap = ts.net_torque_sign(p, u, float(w), memo)
         if math.isnan(exact):
             assert math.isnan(cheap)
             continue
         assert (cheap > 0.0) == (exact > 0.0)
-        assert abs(cheap - exact) <= 1e-3 * abs(cheap) + tr._SIGN_MARGIN_NM / 1000.0
+        assert abs(cheap - exact) <= 1e-3 * abs(cheap) + ts._SIGN_MARGIN_NM / 1000.0
 
 
 def test_torque_slope_in_map_far_below_the_bound() -> None:
@@ -129,10 +136,10 @@ def test_torque_slope_in_map_far_below_the_bound() -> None:
     for u in (c[1] for c in CASES):
         for w in np.linspace(40.0, 1000.0, 13):
             for pman in np.linspace(p.min_map_kpa + 1.0, float(u[lay.U_PAMB_KPA]) - 1.0, 13):
-                a = tr._steady_point(p, u, float(w), float(pman) - 0.01, 0.0)[1]
-                b = tr._steady_point(p, u, float(w), float(pman) + 0.01, 0.0)[1]
+                a = sb.steady_point(p, u, float(w), float(pman) - 0.01, 0.0)[1]
+                b = sb.steady_point(p, u, float(w), float(pman) + 0.01, 0.0)[1]
                 steepest = max(steepest, abs(b - a) / 0.02)
-    assert 0.1 < steepest < tr._TORQUE_SLOPE_BOUND / 1000.0
+    assert 0.1 < steepest < ts._TORQUE_SLOPE_BOUND / 1000.0
 
 
 def test_air_flow_balance_is_the_steady_points_bit_for_bit() -> None:
@@ -141,5 +148,5 @@ def test_air_flow_balance_is_the_steady_points_bit_for_bit() -> None:
     for u in (c[1] for c in CASES):
         for w in np.linspace(30.0, 1050.0, 9):
             for pman in np.linspace(p.min_map_kpa, float(u[lay.U_PAMB_KPA]), 9):
-                full = tr._steady_point(p, u, float(w), float(pman), 0.0)[0]
-                assert tr._balance_no_egr(p, u, float(w), float(pman)) == full
+                full = sb.steady_point(p, u, float(w), float(pman), 0.0)[0]
+                assert sb.balance_no_egr(p, u, float(w), float(pman))[0] == full
