@@ -90,11 +90,15 @@ def ring_fill(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def ring_read(
-    hist: np.ndarray, meta: np.ndarray, at: int, channel: int | np.int64, tau_s: float,
-    dt_hint_s: float,
-) -> float:
-    """Value of ``channel`` at ``t_newest - tau_s``, linearly interpolated, clamped to the history.
+def ring_locate(
+    hist: np.ndarray, meta: np.ndarray, at: int, tau_s: float, dt_hint_s: float
+) -> tuple[int, int, float]:
+    """Where ``t_newest - tau_s`` lies in the ring: rows ``(i, j)`` and the weight ``w`` of row ``j``.
+
+    Every channel at that time is then ``hist[i, 1 + c] + w * (hist[j, 1 + c] - hist[i, 1 + c])``
+    (:func:`ring_read`), so channels with the same delay share one search. Clamped to the history:
+    ``tau_s <= 0`` (or NaN) gives the newest row, a time before the oldest sample the oldest row,
+    both with ``i == j`` and ``w == 0``; an empty ring gives the head row.
 
     ``dt_hint_s`` (the current step) only seeds the search: the bracketing samples are then found
     by walking the time stamps, so a changed step size gives the right answer, just a few more
@@ -103,17 +107,14 @@ def ring_read(
     cap = hist.shape[0]
     count = int(meta[at + RING_COUNT])
     head = int(meta[at + RING_HEAD])
-    col = 1 + channel
-    if count == 0:
-        return 0.0
-    if not (tau_s > 0.0):
-        return hist[head, col]
+    if count == 0 or not (tau_s > 0.0):
+        return head, head, 0.0
     t_q = hist[head, 0] - tau_s
     oldest = head - (count - 1)
     if oldest < 0:
         oldest += cap
     if t_q <= hist[oldest, 0]:
-        return hist[oldest, col]
+        return oldest, oldest, 0.0
     # k = samples back from the head of the sample at or just before t_q
     k = int(tau_s / dt_hint_s) if dt_hint_s > 0.0 else 0
     if k > count - 1:
@@ -129,7 +130,20 @@ def ring_read(
             break
         i = j
     j = i + 1 if i + 1 < cap else 0
-    w = (t_q - hist[i, 0]) / (hist[j, 0] - hist[i, 0])
+    return i, j, (t_q - hist[i, 0]) / (hist[j, 0] - hist[i, 0])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def ring_read(
+    hist: np.ndarray, meta: np.ndarray, at: int, channel: int | np.int64, tau_s: float,
+    dt_hint_s: float,
+) -> float:
+    """Value of ``channel`` at ``t_newest - tau_s``, linearly interpolated, clamped to the history
+    (:func:`ring_locate`; 0 for an empty ring)."""
+    if int(meta[at + RING_COUNT]) == 0:
+        return 0.0
+    i, j, w = ring_locate(hist, meta, at, tau_s, dt_hint_s)
+    col = 1 + channel
     return hist[i, col] + w * (hist[j, col] - hist[i, col])
 
 
@@ -140,6 +154,7 @@ __all__ = [
     "ring_begin",
     "ring_capacity",
     "ring_fill",
+    "ring_locate",
     "ring_read",
     "ring_reset",
 ]

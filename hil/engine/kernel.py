@@ -7,24 +7,29 @@ in the state vector as exact integers, so the state is two arrays. ``step`` is `
 exactly ``(EngineState, EngineParams, float64[::1], float, float64[::1])`` so other layers can
 call it from their own njit loops. It never allocates and returns a ``layout.STATUS_*`` code.
 
-Speed and compile time: the physics (``_outputs``) is written once and inlined by Numba into
-``step`` alone; ``evaluate`` runs ``step`` and puts the states back, so the physics has one
-compiled copy, the one the runners call. It calls the subsystem cores (``*_tab`` in flows, fuel
-and torque), functions of their own compiled once and shared with the trim, which take the table
-array, their tables' offsets and the few constants they use. They never take the whole
-:class:`~hil.engine.params.EngineParams`: a non-inlined njit call passes a tuple field by field,
-and with the 56-field record each core call cost more than its physics (``scripts/bench_kernel.py
---root``: about 440 ns of CPU per step with everything inlined, 750 ns with the cores called
-taking the record, 520 ns with slim cores, 450-480 ns with the physics inlined into the step as
-well, interleaved on a busy host). Numba's IR inlining (``inline="always"``) copies a function
-into every call site and re-runs Numba's passes on the copy, so it is kept to the physics (one
-caller) and the leaves of the hot path (table look-ups, delay-line reads); with the whole tree
-inlined into each caller the first compile took over three minutes of CPU, with the cores inlined
-into the physics and the trim 2.5 times as long as without. Each kernel is compiled for one signature: a
-literal argument (a module constant such as a delay channel ``H_*``) would compile a non-inlined
-callee once per value, so channels are passed as ``np.int64(H_*)``, which Numba types as a plain
-``int64``. The numpy error model makes a division by zero an ``inf``/``nan`` that the state guard
-reports instead of an exception.
+Speed and compile time: the physics is written once, in ``step`` itself; ``evaluate`` runs
+``step`` and puts the states back, so the physics has one compiled copy, the one the runners call.
+It calls the subsystem cores (``*_tab`` in flows, fuel and torque), functions of their own compiled
+once and shared with the trim, which take the table array, their tables' offsets and the few
+constants they use. They never take the whole :class:`~hil.engine.params.EngineParams`: a
+non-inlined njit call passes a tuple field by field, and with the 56-field record each core call
+cost more than its physics (``scripts/bench_kernel.py --root``: about 440 ns of CPU per step with
+everything inlined, 750 ns with the cores called taking the record, 520 ns with slim cores, 450-480
+ns with the physics inlined into the step as well, interleaved on a busy host).
+
+Numba's IR inlining (``inline="always"``) is kept to the leaves of the hot path (table look-ups,
+the delay ring's search), because it is what the first compile pays for: it copies the callee into
+every call site and re-runs Numba's passes on the copy, and ``copy.deepcopy`` of a callee's IR
+costs about its blocks times its variables, so a big callee is expensive to inline even once.
+With the physics in a function ``_outputs`` inlined into ``step``, ``step`` took 11-12 s of CPU
+to compile, 7 s of it in the inlining pass; with the physics in ``step``'s body 7 s; with one
+search of the ring per distinct delay (four, :func:`~hil.engine.delay.ring_locate`) instead of
+one per delayed channel (seven ``ring_read``) 3.5 s (``scripts/bench_coldstart.py --profile``).
+A delay-ring read as a call of its own (no IR inlining) compiles fast but costs ~40 % more per
+step: LLVM does not inline it (too big), and each call passes two arrays field by field. Each
+kernel is compiled for one signature: a literal argument (a module constant such as a delay
+channel ``H_*``) would compile a non-inlined callee once per value. The numpy error model makes a
+division by zero an ``inf``/``nan`` that the state guard reports instead of an exception.
 
 Timing of ``y``: states (speed, MAP, x_egr, film, crank, time) are the values *after* the step;
 flows and torques are the values the step used (evaluated at its start). At a steady state the two
@@ -40,7 +45,7 @@ import numpy as np
 from numba import njit
 
 from hil.engine import layout as lay
-from hil.engine.delay import ring_begin, ring_capacity, ring_read, ring_reset
+from hil.engine.delay import ring_begin, ring_capacity, ring_locate, ring_reset
 from hil.engine.flows import air_in_tab, exhaust_tab, orifice_tab, port_flow_tab
 from hil.engine.fuel import gamma_fast_before_ivc, injection_tab
 from hil.engine.params import EngineParams
@@ -65,6 +70,13 @@ H_AO = 3  # port air (induction-to-power)
 H_AF = 4  # port A/F (induction-to-power and EGO)
 H_MAP = 5  # Pman (induction-to-power)
 N_H = 6
+# their columns in the ring (column 0 is the time stamp)
+C_FI_BEFORE_IVC = 1 + H_FI_BEFORE_IVC
+C_FI_AFTER_IVC = 1 + H_FI_AFTER_IVC
+C_FI = 1 + H_FI
+C_AO = 1 + H_AO
+C_AF = 1 + H_AF
+C_MAP = 1 + H_MAP
 
 
 #: A/F reported when no fuel reaches the port (beyond every AFI table: misfire)
@@ -104,23 +116,58 @@ def new_state(p: EngineParams, dt_s: float) -> EngineState:
     return st
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _outputs(
-    x: np.ndarray,
-    hist: np.ndarray,
-    p: EngineParams,
-    tab: np.ndarray,
-    u: np.ndarray,
-    dt_s: float,
-    y: np.ndarray,
-) -> tuple[float, float, float, float]:
-    """Fill ``y`` at the current state; return the derivatives (d_w, d_pman, d_xegr, d_fs1).
+@njit(cache=True, error_model="numpy")
+def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
+    """Fill ``y`` at the current state without advancing it (``y[Y_TIME_S]`` = current time).
 
-    The physics of ``step``, with the arrays passed explicitly: the step takes them out of the
-    state and parameter tuples once (every array taken out of a tuple costs an atomic
-    reference-count pair). Inlined into ``step`` by Numba (its only caller; ``evaluate`` runs
-    ``step``): as a call of its own it took the 56-field record by value once per step.
+    It writes the current sample into the delay lines (the same one the next ``step`` writes).
+    It runs :func:`step` and puts the states back (one compiled copy of the physics, the one the
+    runners use, instead of a second one); the outputs that ``step`` sets from the new states are
+    then set from the current ones, with the same expressions as in ``step``.
     """
+    x = st.x
+    w = x[X_SPEED_RAD_S]
+    pman = x[X_MAP_KPA]
+    x_egr = x[X_EGR_FRACTION]
+    fs1 = x[X_FUEL_SLOW_KG_S]
+    crank = x[X_CRANK_DEG]
+    t = x[X_TIME_S]
+    stalled = x[X_STALLED]
+    step(st, p, u, dt_s, y)
+    x[X_SPEED_RAD_S] = w
+    x[X_MAP_KPA] = pman
+    x[X_EGR_FRACTION] = x_egr
+    x[X_FUEL_SLOW_KG_S] = fs1
+    x[X_CRANK_DEG] = crank
+    x[X_TIME_S] = t
+    x[X_STALLED] = stalled
+    y[lay.Y_TIME_S] = t
+    y[lay.Y_SPEED_RAD_S] = w
+    y[lay.Y_SPEED_RPM] = w * 30.0 / math.pi
+    y[lay.Y_MAP_KPA] = pman
+    y[lay.Y_X_EGR] = x_egr
+    y[lay.Y_M_FILM_KG] = p.tau_film_s * fs1
+    y[lay.Y_STALLED] = stalled
+    y[lay.Y_CRANK_DEG] = crank
+    return lay.STATUS_STALLED if stalled != 0.0 else lay.STATUS_OK
+
+
+@njit(cache=True, error_model="numpy")
+def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
+    """Advance the plant one explicit-Euler step of ``dt_s`` seconds and fill every ``y[Y_*]``.
+
+    :param u: float64[::1] (N_U,) inputs, indexed by ``layout.U_*``.
+    :param y: float64[::1] (N_Y,) outputs, indexed by ``layout.Y_*``; states after the step.
+    :return: ``STATUS_OK``; ``STATUS_STALLED`` while the speed is held at zero;
+        ``STATUS_NONFINITE`` / ``STATUS_PRESSURE_RANGE`` if the new state would be non-finite or
+        MAP would leave [min_map_kpa, max_map_kpa] (the step is then not committed).
+    """
+    # the arrays are taken out of the state and parameter tuples once: every array taken out
+    # of a tuple costs an atomic reference-count pair
+    x = st.x
+    hist = st.hist
+    tab = p.tables
+    # ---- the physics: y at the current state and the derivatives -------------------------
     w = x[X_SPEED_RAD_S]
     pman = x[X_MAP_KPA]
     x_egr = x[X_EGR_FRACTION]
@@ -159,9 +206,14 @@ def _outputs(
     s_per_deg = math.pi / (180.0 * w_d)  # crank angle -> time at the current speed
     dt1 = (p.cmd_to_soi_deg + soi) * s_per_deg
     dt2 = 4.0 * math.pi / w_d
-    m_ff3 = p.eps_fast * ring_read(hist, x, X_RING, np.int64(H_FI_BEFORE_IVC), dt1, dt_s)
-    m_ff2 = p.eps_fast * ring_read(hist, x, X_RING, np.int64(H_FI_AFTER_IVC), dt1 + dt2, dt_s)
-    m_film_in = (1.0 - p.eps_fast) * ring_read(hist, x, X_RING, np.int64(H_FI), dt1, dt_s)
+    # delayed values: one search of the ring per delay, shared by the channels read at it
+    i, j, wt = ring_locate(hist, x, X_RING, dt1, dt_s)
+    m_ff3 = p.eps_fast * (hist[i, C_FI_BEFORE_IVC]
+                          + wt * (hist[j, C_FI_BEFORE_IVC] - hist[i, C_FI_BEFORE_IVC]))
+    m_film_in = (1.0 - p.eps_fast) * (hist[i, C_FI] + wt * (hist[j, C_FI] - hist[i, C_FI]))
+    i, j, wt = ring_locate(hist, x, X_RING, dt1 + dt2, dt_s)
+    m_ff2 = p.eps_fast * (hist[i, C_FI_AFTER_IVC]
+                          + wt * (hist[j, C_FI_AFTER_IVC] - hist[i, C_FI_AFTER_IVC]))
     m_fo = m_ff2 + m_ff3 + fs1
     af_port = m_ao / m_fo if m_fo > 1e-12 else AF_NO_FUEL
     if af_port > AF_NO_FUEL:
@@ -170,9 +222,10 @@ def _outputs(
 
     # torque (D): air charge, A/F and MAP one induction-to-power delay back
     dt_it = p.induction_to_power_deg * s_per_deg
-    m_ao_d = ring_read(hist, x, X_RING, np.int64(H_AO), dt_it, dt_s)
-    af_d = ring_read(hist, x, X_RING, np.int64(H_AF), dt_it, dt_s)
-    pman_d = ring_read(hist, x, X_RING, np.int64(H_MAP), dt_it, dt_s)
+    i, j, wt = ring_locate(hist, x, X_RING, dt_it, dt_s)
+    m_ao_d = hist[i, C_AO] + wt * (hist[j, C_AO] - hist[i, C_AO])
+    af_d = hist[i, C_AF] + wt * (hist[j, C_AF] - hist[i, C_AF])
+    pman_d = hist[i, C_MAP] + wt * (hist[j, C_MAP] - hist[i, C_MAP])
     if u[lay.U_SPARK_MBT] > 0.0:
         spark = mbt_tab(
             tab, p.mbt_at, p.mbt_nx, p.mbt_ny, p.egr_mbt_at, p.egr_mbt_n, w, pman, x_egr
@@ -196,7 +249,8 @@ def _outputs(
         tab, p.pri_at, p.pri_n, p.r_j_kg_k, p.psi_choked, u[lay.U_EGR_CDA_M2], pexh, texh, pman
     )
     dt_ego = p.ego_event_delay_deg * s_per_deg + p.ego_transport_delay_s
-    af_exh = ring_read(hist, x, X_RING, np.int64(H_AF), dt_ego, dt_s)
+    i, j, wt = ring_locate(hist, x, X_RING, dt_ego, dt_s)
+    af_exh = hist[i, C_AF] + wt * (hist[j, C_AF] - hist[i, C_AF])
 
     # derivatives (B, C, rotational dynamics)
     m_man = pman * 1e3 * p.vman_m3 / (p.r_j_kg_k * p.tman_k)
@@ -239,57 +293,7 @@ def _outputs(
     y[lay.Y_MISFIRE] = 1.0 if (afi <= 0.0 and w > 0.0) else 0.0
     y[lay.Y_STALLED] = x[X_STALLED]
     y[lay.Y_CRANK_DEG] = x[X_CRANK_DEG]
-    return d_w, d_pman, d_xegr, d_fs1
-
-
-@njit(cache=True, error_model="numpy")
-def evaluate(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
-    """Fill ``y`` at the current state without advancing it (``y[Y_TIME_S]`` = current time).
-
-    It writes the current sample into the delay lines (the same one the next ``step`` writes).
-    It runs :func:`step` and puts the states back (one compiled copy of the physics, the one the
-    runners use, instead of a second one); the outputs that ``step`` sets from the new states are
-    then set from the current ones, with the same expressions as ``_outputs``.
-    """
-    x = st.x
-    w = x[X_SPEED_RAD_S]
-    pman = x[X_MAP_KPA]
-    x_egr = x[X_EGR_FRACTION]
-    fs1 = x[X_FUEL_SLOW_KG_S]
-    crank = x[X_CRANK_DEG]
-    t = x[X_TIME_S]
-    stalled = x[X_STALLED]
-    step(st, p, u, dt_s, y)
-    x[X_SPEED_RAD_S] = w
-    x[X_MAP_KPA] = pman
-    x[X_EGR_FRACTION] = x_egr
-    x[X_FUEL_SLOW_KG_S] = fs1
-    x[X_CRANK_DEG] = crank
-    x[X_TIME_S] = t
-    x[X_STALLED] = stalled
-    y[lay.Y_TIME_S] = t
-    y[lay.Y_SPEED_RAD_S] = w
-    y[lay.Y_SPEED_RPM] = w * 30.0 / math.pi
-    y[lay.Y_MAP_KPA] = pman
-    y[lay.Y_X_EGR] = x_egr
-    y[lay.Y_M_FILM_KG] = p.tau_film_s * fs1
-    y[lay.Y_STALLED] = stalled
-    y[lay.Y_CRANK_DEG] = crank
-    return lay.STATUS_STALLED if stalled != 0.0 else lay.STATUS_OK
-
-
-@njit(cache=True, error_model="numpy")
-def step(st: EngineState, p: EngineParams, u: np.ndarray, dt_s: float, y: np.ndarray) -> int:
-    """Advance the plant one explicit-Euler step of ``dt_s`` seconds and fill every ``y[Y_*]``.
-
-    :param u: float64[::1] (N_U,) inputs, indexed by ``layout.U_*``.
-    :param y: float64[::1] (N_Y,) outputs, indexed by ``layout.Y_*``; states after the step.
-    :return: ``STATUS_OK``; ``STATUS_STALLED`` while the speed is held at zero;
-        ``STATUS_NONFINITE`` / ``STATUS_PRESSURE_RANGE`` if the new state would be non-finite or
-        MAP would leave [min_map_kpa, max_map_kpa] (the step is then not committed).
-    """
-    x = st.x
-    d_w, d_pman, d_xegr, d_fs1 = _outputs(x, st.hist, p, p.tables, u, dt_s, y)
+    # ---- the Euler step ----------------------------------------------------------------
     w_new = x[X_SPEED_RAD_S] + dt_s * d_w
     p_new = x[X_MAP_KPA] + dt_s * d_pman
     xe_new = x[X_EGR_FRACTION] + dt_s * d_xegr

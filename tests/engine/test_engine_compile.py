@@ -4,8 +4,8 @@ Numba compiles a function called from njit code once per distinct argument type,
 constant passed as an argument is a *literal* type (``Literal[int](3)``): passing the delay
 channels ``H_*`` directly would compile ``ring_read`` six times, a ``True``/``False`` flag the
 step core twice. These tests pin the structure that keeps the first compile short: the physics
-is compiled once, inlined into ``step`` (``evaluate`` runs ``step``), and the subsystem cores
-once each, shared by ``step`` and the trim.
+is compiled once, in ``step`` (``evaluate`` runs ``step``), and the subsystem cores once each,
+shared by ``step`` and the trim.
 """
 
 from __future__ import annotations
@@ -51,7 +51,6 @@ def test_step_evaluate_and_trim_share_one_compiled_core() -> None:
     assert kernel.step(m.st, p, u, 5e-4, m.y) == lay.STATUS_OK
     assert kernel.evaluate(m.st, p, u, 5e-4, y_eval) == lay.STATUS_OK
     assert len(kernel.step.signatures) == 1
-    assert not kernel._outputs.signatures
     # the delay channel reaches ring_read as a plain int64, never as a literal per channel
     assert 3 not in _literal_positions(delay.ring_read)
     # the trim is built from the kernel's own *_tab cores (compiled once, shared with step)

@@ -13,6 +13,7 @@ from hil.engine.delay import (
     ring_begin,
     ring_capacity,
     ring_fill,
+    ring_locate,
     ring_read,
     ring_reset,
 )
@@ -85,6 +86,22 @@ def test_ring_read_clamps_to_the_oldest_sample() -> None:
     assert ring_read(hist, meta, 1, 0, 10.0, 0.01) == 12.0  # oldest of k = 12..19
     assert ring_read(hist, meta, 1, 0, math.inf, 0.01) == 12.0
     assert ring_read(hist, meta, 1, 0, 0.0, 0.01) == 19.0
+
+
+def test_ring_locate_gives_every_channel_at_one_delay_as_ring_read_does() -> None:
+    # the step searches the ring once per delay and interpolates each channel read at it
+    hist, meta = _ring(8, 2)
+    for k in range(20):
+        row = ring_begin(hist, meta, 1, k * 0.01)
+        hist[row, 1] = float(k)
+        hist[row, 2] = -2.0 * k
+    for tau in (0.0, -1.0, math.nan, 0.004, 0.0153, 0.07, 10.0):
+        i, j, w = ring_locate(hist, meta, 1, tau, 0.01)
+        for c in (0, 1):
+            got = hist[i, 1 + c] + w * (hist[j, 1 + c] - hist[i, 1 + c])
+            assert got == ring_read(hist, meta, 1, c, tau, 0.01)
+    assert ring_locate(hist, meta, 1, 10.0, 0.01)[2] == 0.0  # clamped: one row, no weight
+    assert ring_read(hist, meta, 1, 1, 0.0153, 0.01) == pytest.approx(-2.0 * (19 - 1.53))
 
 
 def test_ring_begin_reuses_a_sample_at_the_same_time_and_fill_is_constant() -> None:
