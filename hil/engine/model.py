@@ -19,7 +19,7 @@ import numpy as np
 from hil.engine import layout as lay
 from hil.engine.kernel import X_STALLED, X_TIME_S, EngineState, new_state, run, step
 from hil.engine.params import EngineParams
-from hil.engine.tables import interp1
+from hil.engine.tables import interp1_py
 from hil.engine.trim import trim, trim_at_speed
 from hil.errors import ModelError
 from hil.lookup import nearest_code
@@ -48,7 +48,7 @@ def default_inputs(tree: Mapping[str, Any]) -> np.ndarray:
     u[lay.U_PAMB_KPA] = float(amb["pressure_kpa"])
     u[lay.U_TAMB_K] = float(amb["temperature_k"])
     counts = float(ol["iac_pct"]) / 100.0 * float(iac["full_travel_counts"])
-    u[lay.U_IAC_FLOW_STD_KG_S] = 1e-3 * interp1(
+    u[lay.U_IAC_FLOW_STD_KG_S] = 1e-3 * interp1_py(
         np.asarray(iac["flow"]["position_counts"], dtype=np.float64),
         np.asarray(iac["flow"]["flow_g_s"], dtype=np.float64),
         counts,

@@ -41,7 +41,10 @@ def pack_params(p: EngineParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
 
 
-@njit(cache=True)
+# inlined by Numba (one block, no loop: a cheap copy) into its caller, the fused loop: as a
+# function of its own it cost 0.6 s of the first compile, mostly the Python wrapper that boxes
+# the 56 fields it returns
+@njit(cache=True, inline="always")
 def unpack_params(f: np.ndarray, tables: np.ndarray, i: np.ndarray) -> EngineParams:
     """The :class:`EngineParams` record from :func:`pack_params` arrays (inside njit)."""
     return EngineParams(
@@ -104,7 +107,7 @@ def unpack_params(f: np.ndarray, tables: np.ndarray, i: np.ndarray) -> EnginePar
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def state_of(x: np.ndarray, hist: np.ndarray) -> EngineState:
     """The :class:`EngineState` of its two arrays (inside njit; no copy)."""
     return EngineState(x, hist)

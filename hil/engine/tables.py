@@ -50,6 +50,16 @@ def interp1(xp: np.ndarray, fp: np.ndarray, x: float) -> float:
     return fp[i] + w * (fp[i + 1] - fp[i])
 
 
+def interp1_py(xp: np.ndarray, fp: np.ndarray, x: float) -> float:
+    """:func:`interp1` run by Python, for a value computed once at set-up: the same arithmetic
+    (bit for bit), without compiling :func:`interp1` and :func:`_segment` (half a second of the
+    first run's compile for one number)."""
+    if xp.shape[0] == 1:
+        return float(fp[0])
+    i, w = _segment.py_func(xp, x)
+    return float(fp[i] + w * (fp[i + 1] - fp[i]))
+
+
 @njit(cache=True, error_model="numpy")
 def interp2(xp: np.ndarray, yp: np.ndarray, zp: np.ndarray, x: float, y: float) -> float:
     """Bilinear interpolation of ``zp[i, j] = z(xp[i], yp[j])`` at ``(x, y)``, clamped at the edges.
@@ -118,4 +128,4 @@ def lookup2(tab: np.ndarray, at: int, nx: int, ny: int, x: float, y: float) -> f
     return z0 + wx * (z1 - z0)
 
 
-__all__ = ["interp1", "interp2", "lookup1", "lookup2"]
+__all__ = ["interp1", "interp1_py", "interp2", "lookup1", "lookup2"]

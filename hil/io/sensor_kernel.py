@@ -291,7 +291,7 @@ def sensor_reset(ss: F64Array, sp: SensorParams, y: F64Array) -> None:
     ss[S_CRANK_DEG] = 0.0
     ss[S_TIME_S] = 0.0
     ss[S_EVENT_TIME_S] = 0.0
-    sensor_step(ss, sp, y, 0.0)
+    sensor_step_gains(ss, sp, sg.sensor_gains(sp, 0.0), y, 0.0)  # sensor_step, one compile less
 
 
 @njit(cache=True)

@@ -17,7 +17,7 @@ from hil.engine.delay import (
     ring_read,
     ring_reset,
 )
-from hil.engine.tables import interp1, interp2
+from hil.engine.tables import interp1, interp1_py, interp2
 
 
 def test_interp1_matches_np_interp_including_clamping() -> None:
@@ -29,6 +29,9 @@ def test_interp1_matches_np_interp_including_clamping() -> None:
     np.testing.assert_allclose(got, np.interp(xq, xp, fp), rtol=0, atol=1e-12)
     assert interp1(xp, fp, xp[0] - 100.0) == fp[0]
     assert interp1(xp, fp, xp[-1] + 100.0) == fp[-1]
+    # the Python twin for set-up values gives the very same numbers
+    assert [interp1_py(xp, fp, x) for x in xq[:100]] == list(got[:100])
+    assert interp1_py(xp[:1], fp[:1], 3.0) == interp1(xp[:1], fp[:1], 3.0)
 
 
 def _slow_bilinear(xp, yp, zp, x, y):  # type: ignore[no-untyped-def]
