@@ -37,10 +37,10 @@ from numba.core import event as numba_event
 #: are compiled with them) and a rough compile time of each with its callees, CPU seconds on the
 #: reference machine (2-core AMD EPYC VM), from ``scripts/bench_coldstart.py --profile``
 KERNELS: dict[str, float] = {
-    "hil.engine.trim:trim_nb": 12.0,
-    "hil.engine.kernel:evaluate": 7.0,
-    "hil.io.sensor_kernel:sensor_reset_packed": 4.0,
-    "hil.runner.fused:advance": 8.0,
+    "hil.engine.trim:trim_nb": 11.0,
+    "hil.engine.kernel:evaluate": 5.0,
+    "hil.io.sensor_kernel:sensor_reset_packed": 3.5,
+    "hil.runner.fused:advance": 1.5,
     "hil.scenario.compiled:sample_into": 1.0,
     "hil.io.sensor_kernel:adc_sample_packed": 2.0,
     "hil.can.layout_kernel:pack": 0.5,

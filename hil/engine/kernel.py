@@ -112,7 +112,8 @@ def new_state(p: EngineParams, dt_s: float) -> EngineState:
         hist=np.zeros((cap, 1 + N_H)),
     )
     st.x[X_MAP_KPA] = p.pstd_kpa
-    ring_reset(st.hist, st.x, X_RING)
+    # run by Python: a call of the njit function from here would compile it for this one use
+    ring_reset.py_func(st.hist, st.x, X_RING)
     return st
 
 
