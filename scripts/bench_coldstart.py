@@ -15,7 +15,10 @@ Usage::
 ``--root DIR`` runs the hil tree in ``DIR`` (``PYTHONPATH=DIR``; e.g. a worktree of the base
 commit); several roots are run alternately (A/B/A/B) and the medians compared. ``--profile`` adds
 per-kernel compile seconds of the cold run (exclusive of the callees it pulled in, wall and CPU)
-from Numba's ``numba:compile`` events.
+from Numba's ``numba:compile`` events, and where each function's compile went by Numba's own pass
+timers (``overload.metadata["pipeline_times"]``, wall seconds): IR inlining (``inline="always"``
+callees copied in), type inference (inclusive of the callees it compiled), lowering (LLVM IR, LLVM
+optimisation and machine code, the Python wrapper) and the rest.
 """
 
 from __future__ import annotations
@@ -60,7 +63,8 @@ def _run(root: Path, cache_dir: str, extra: list[str], profile: bool) -> dict:
             raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
         res = {"wall_s": wall, "cpu_s": cpu, "stderr": proc.stderr.strip()}
         if profile:
-            res["profile"] = json.loads(Path(prof).read_text())
+            child = json.loads(Path(prof).read_text())
+            res["profile"], res["passes"] = child["rows"], child["passes"]
     return res
 
 
@@ -94,8 +98,33 @@ def _child_profile(path: str, argv: list[str]) -> int:
     from hil.cli import main
 
     rc = main(argv)
-    Path(path).write_text(json.dumps(rows))
+    Path(path).write_text(json.dumps({"rows": rows, "passes": _pass_seconds()}))
     return rc
+
+
+#: Numba pass names (without their number) -> column of the pass table
+_PASS_COLUMNS = {"inline_inlinables": "inline", "nopython_type_inference": "typing",
+                 "native_lowering": "lowering"}
+
+
+def _pass_seconds() -> dict[str, dict[str, float]]:
+    """Wall seconds of Numba's compiler passes per compiled function of this process."""
+    import gc
+
+    from numba.core.registry import CPUDispatcher
+
+    out: dict[str, dict[str, float]] = {}
+    for obj in gc.get_objects():
+        if not isinstance(obj, CPUDispatcher):
+            continue
+        for ov in obj.overloads.values():
+            for passes in (ov.metadata or {}).get("pipeline_times", {}).values():
+                f = obj.py_func
+                cols = out.setdefault(f"{f.__module__}.{f.__name__}", {})
+                for name, t in passes.items():
+                    col = _PASS_COLUMNS.get(name.split("_", 1)[1], "other")
+                    cols[col] = cols.get(col, 0.0) + t.init + t.run + t.finalize
+    return out
 
 
 def main() -> int:
@@ -148,6 +177,14 @@ def main() -> int:
                     if r[4] >= 0.05:
                         print(f"{name:48s} {r[0]:2.0f} {r[2]:8.1f} {r[1]:9.1f} {r[4]:8.1f} "
                               f"{r[3]:9.1f}")
+                passes = runs[-1]["cold"]["passes"]
+                print(f"\nNumba pass wall seconds, {Path(root).name} {case} (typing includes the "
+                      "callees it compiled)")
+                print(f"{'function':48s} {'inline':>7s} {'typing':>7s} {'lowering':>8s} "
+                      f"{'other':>7s}")
+                for name, c in sorted(passes.items(), key=lambda kv: -sum(kv[1].values()))[:25]:
+                    print(f"{name:48s} {c.get('inline', 0.0):7.2f} {c.get('typing', 0.0):7.2f} "
+                          f"{c.get('lowering', 0.0):8.2f} {c.get('other', 0.0):7.2f}")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
     return 0
