@@ -25,11 +25,12 @@ With the physics in a function ``_outputs`` inlined into ``step``, ``step`` took
 to compile, 7 s of it in the inlining pass; with the physics in ``step``'s body 7 s; with one
 search of the ring per distinct delay (four, :func:`~hil.engine.delay.ring_locate`) instead of
 one per delayed channel (seven ``ring_read``) 3.5 s (``scripts/bench_coldstart.py --profile``).
-A delay-ring read as a call of its own (no IR inlining) compiles fast but costs ~40 % more per
-step: LLVM does not inline it (too big), and each call passes two arrays field by field. Each
-kernel is compiled for one signature: a literal argument (a module constant such as a delay
-channel ``H_*``) would compile a non-inlined callee once per value. The numpy error model makes a
-division by zero an ``inf``/``nan`` that the state guard reports instead of an exception.
+A delay-ring read as a call of its own (no IR inlining) compiles fast but made the step about
+1.4 times as slow (one interleaved run on a busy host): LLVM does not inline it (too big), and
+each call passes two arrays field by field. Each kernel is compiled for one signature: a
+literal argument (a module constant such as a delay channel ``H_*``) would compile a non-inlined
+callee once per value. The numpy error model makes a division by zero an ``inf``/``nan`` that the
+state guard reports instead of an exception.
 
 Timing of ``y``: states (speed, MAP, x_egr, film, crank, time) are the values *after* the step;
 flows and torques are the values the step used (evaluated at its start). At a steady state the two
