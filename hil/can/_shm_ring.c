@@ -90,9 +90,17 @@ typedef struct {
     unsigned long long next_seq;  /* the next frame recv() looks at */
     int receive_own;
     int deliver_at_stamp;  /* bit-rate model: a frame is delivered once its stamp has passed */
+    int allow_fd;          /* send_message() refuses FD frames when 0 (fd=False) */
+    /* diagnostics of the last wake-up (CLOCK_MONOTONIC ns, 0: none yet), for scripts/bench_shm.py:
+     * one clock read (vDSO, tens of ns) next to a syscall of microseconds, never on the hot path */
+    unsigned long long last_wake_ns;   /* writer: just before its last wake-up syscall */
+    unsigned long long last_woken_ns;  /* reader: its last sleep syscall returned (GIL not yet back) */
+    unsigned long long last_built_ns;  /* reader: the frame after that sleep built (GIL held) */
+    int last_wake_ns_set;              /* this publish stamped last_wake_ns already */
     PyTypeObject *msg_type;       /* can.Message, built without its __init__ */
     PyObject *channel;
-    PyObject *descr[N_FIELDS];    /* its slot descriptors, set directly */
+    PyObject *descr[N_FIELDS];    /* its slot descriptors */
+    Py_ssize_t offset[N_FIELDS];  /* where each slot lives in the object (member descriptors) */
 } Ring;
 
 #if HIL_LOCK_FREE
@@ -268,25 +276,29 @@ static PyObject *ring_set_wait_flag(Ring *r, PyObject *arg) {
 #endif
 }
 
-/* configure(message_type, channel, receive_own, deliver_at_stamp): what recv() builds */
+/* configure(message_type, channel, receive_own, deliver_at_stamp, allow_fd=True): what recv()
+ * builds and send_message() reads */
 static PyObject *ring_configure(Ring *r, PyObject *args) {
     PyObject *type, *channel;
-    int own, at_stamp;
-    if (!PyArg_ParseTuple(args, "O!Opp", &PyType_Type, &type, &channel, &own, &at_stamp))
+    int own, at_stamp, allow_fd = 1;
+    if (!PyArg_ParseTuple(args, "O!Opp|p", &PyType_Type, &type, &channel, &own, &at_stamp, &allow_fd))
         return NULL;
     ring_clear_messages(r);
     for (int i = 0; i < N_FIELDS; i++) {
         PyObject *d = PyObject_GetAttrString(type, FIELD_NAMES[i]);
         if (d == NULL)
             return NULL;
-        if (Py_TYPE(d)->tp_descr_set == NULL) {  /* not a slot: Python builds the messages */
+        PyMemberDef *member = Py_IS_TYPE(d, &PyMemberDescr_Type) ? ((PyMemberDescrObject *)d)->d_member : NULL;
+        if (member == NULL || member->type != T_OBJECT_EX || (member->flags & READONLY)) {
+            /* not a plain writable slot: the fields could not be stored directly */
             Py_DECREF(d);
             ring_clear_messages(r);
-            PyErr_Format(PyExc_TypeError, "%s.%s is not a slot", ((PyTypeObject *)type)->tp_name,
-                         FIELD_NAMES[i]);
+            PyErr_Format(PyExc_TypeError, "%s.%s is not a writable object slot",
+                         ((PyTypeObject *)type)->tp_name, FIELD_NAMES[i]);
             return NULL;
         }
         r->descr[i] = d;
+        r->offset[i] = member->offset;
     }
     Py_INCREF(type);
     r->msg_type = (PyTypeObject *)type;
@@ -294,6 +306,7 @@ static PyObject *ring_configure(Ring *r, PyObject *args) {
     r->channel = channel;
     r->receive_own = own;
     r->deliver_at_stamp = at_stamp;
+    r->allow_fd = allow_fd;
     Py_RETURN_NONE;
 }
 
@@ -378,12 +391,17 @@ static void fill_and_publish(Ring *r, uint64_t k, uint64_t stamp, uint32_t arb, 
      * flag we miss finds `published` changed in FUTEX_WAIT's compare (shm_wait) */
     __atomic_fetch_add(&r->words[W_PUBLISHED], 1, __ATOMIC_SEQ_CST);
     int futex_woken = 0;
+    r->last_wake_ns_set = 0;
     for (Py_ssize_t i = 0; i < r->n_wait_words; i++) {
         if (!__atomic_load_n(&r->wait_flags[i], __ATOMIC_RELAXED))
             continue;  /* the common case: 8 nodes awake, one load */
         const unsigned char *flag = (const unsigned char *)&r->wait_flags[i];
         for (int b = 0; b < 8; b++) {
             unsigned char f = __atomic_load_n(&flag[b], __ATOMIC_RELAXED);
+            if (f && !r->last_wake_ns_set) {
+                r->last_wake_ns = mono_ns();
+                r->last_wake_ns_set = 1;
+            }
             if (f == FLAG_FUTEX && !futex_woken) {
                 syscall(SYS_futex, (uint32_t *)&r->words[W_PUBLISHED], FUTEX_WAKE, INT_MAX, NULL, NULL, 0);
                 futex_woken = 1;
@@ -515,12 +533,136 @@ static PyObject *ring_send_claimed(Ring *r, PyObject *const *args, Py_ssize_t na
 }
 
 #if HIL_LOCK_FREE
+/* a new reference to field `field` of Message m, read from its slot as the member descriptor
+ * would (configure() checked each is a T_OBJECT_EX slot; no attribute lookup) */
+static inline PyObject *get_field(Ring *r, PyObject *m, int field) {
+    PyObject *v = *(PyObject **)((char *)m + r->offset[field]);
+    if (v == NULL) {
+        PyErr_Format(PyExc_AttributeError, "%s has no %s set", Py_TYPE(m)->tp_name, FIELD_NAMES[field]);
+        return NULL;
+    }
+    Py_INCREF(v);
+    return v;
+}
+
+/* a truth value of field `field`: 1, 0, -1 on an error */
+static inline int field_true(Ring *r, PyObject *m, int field) {
+    PyObject *v = get_field(r, m, field);
+    if (v == NULL)
+        return -1;
+    int t = v == Py_True ? 1 : v == Py_False ? 0 : PyObject_IsTrue(v);
+    Py_DECREF(v);
+    return t;
+}
+#endif
+
+/* send_message(msg): send() of a can.Message (the configured type or a subclass) without the
+ * Python between: its fields read through the slot descriptors, checked as a controller would,
+ * the flags built, then claim, stamp, write, publish, wake. No bit-rate model (wire time 0).
+ * Returns what send() does, or 0 for a frame to refuse (FD frame with allow_fd 0, too long for
+ * its type, identifier beyond 11/29 bits): the caller raises, naming which. */
+static PyObject *ring_send_message(Ring *r, PyObject *msg) {
+#if HIL_LOCK_FREE
+    if (ring_check(r) < 0)
+        return NULL;
+    if (r->msg_type == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "hil_shm ring: configure() first");
+        return NULL;
+    }
+    if (!PyObject_TypeCheck(msg, r->msg_type)) {
+        PyErr_Format(PyExc_TypeError, "hil_shm: send() takes a %s, not %s", r->msg_type->tp_name,
+                     Py_TYPE(msg)->tp_name);
+        return NULL;
+    }
+    int ext = field_true(r, msg, F_EXT_), rtr = field_true(r, msg, F_RTR_),
+        err = field_true(r, msg, F_ERR_), fd = field_true(r, msg, F_FD_),
+        brs = field_true(r, msg, F_BRS_), esi = field_true(r, msg, F_ESI_);
+    if (ext < 0 || rtr < 0 || err < 0 || fd < 0 || brs < 0 || esi < 0)
+        return NULL;
+    PyObject *arb_o = get_field(r, msg, F_ARB);
+    if (arb_o == NULL)
+        return NULL;
+    unsigned long arb = PyLong_AsUnsignedLong(arb_o);
+    Py_DECREF(arb_o);
+    PyObject *dlc_o = get_field(r, msg, F_DLC);
+    if (dlc_o == NULL)
+        return NULL;
+    long dlc = PyLong_AsLong(dlc_o);
+    Py_DECREF(dlc_o);
+    if (PyErr_Occurred()) {
+        if (!PyErr_ExceptionMatches(PyExc_OverflowError))
+            return NULL;
+        PyErr_Clear();  /* an identifier past unsigned long: refused below like any too wide */
+        arb = ~0UL;
+    }
+    PyObject *data_o = get_field(r, msg, F_DATA);
+    if (data_o == NULL)
+        return NULL;
+    const char *data;
+    Py_ssize_t len;
+    Py_buffer tmp;
+    int has_tmp = 0;
+    if (PyByteArray_Check(data_o)) {  /* the common case; else any buffer, refused beyond 64 */
+        data = PyByteArray_AS_STRING(data_o);
+        len = PyByteArray_GET_SIZE(data_o);
+    } else if (PyBytes_Check(data_o)) {
+        data = PyBytes_AS_STRING(data_o);
+        len = PyBytes_GET_SIZE(data_o);
+    } else {
+        if (PyObject_GetBuffer(data_o, &tmp, PyBUF_SIMPLE) < 0) {
+            Py_DECREF(data_o);
+            return NULL;
+        }
+        has_tmp = 1;
+        data = tmp.buf;
+        len = tmp.len;
+    }
+    if (len > (fd ? DATA_BYTES : 8) || (fd && !r->allow_fd) || (arb >> ((ext || err) ? 29 : 11))) {
+        if (has_tmp)
+            PyBuffer_Release(&tmp);
+        Py_DECREF(data_o);
+        return PyLong_FromLong(0);
+    }
+    uint16_t flags = (uint16_t)((ext ? 1 : 0) | (rtr ? 2 : 0) | (err ? 4 : 0) | (fd ? 8 : 0)
+                                | (brs ? 16 : 0) | (esi ? 32 : 0));
+    uint64_t *pair = &r->words[W_CLAIM_SEQ];
+    uint64_t lo = __atomic_load_n(&pair[0], __ATOMIC_ACQUIRE);
+    uint64_t hi = __atomic_load_n(&pair[1], __ATOMIC_ACQUIRE);
+    uint64_t stamp;
+    for (;;) {  /* as in send() */
+        uint64_t now = mono_ns();
+        stamp = now > hi ? now : hi;
+        if (cas128(pair, &lo, &hi, lo + 1, stamp))
+            break;
+    }
+    uint64_t k = lo + 1;
+    uint64_t held = 0;
+    int rc = take_slot(r, k, 0, &held);
+    if (rc == 0)
+        fill_and_publish(r, k, stamp, (uint32_t)arb, flags, (uint8_t)(dlc & 0xFF), data, len);
+    if (has_tmp)
+        PyBuffer_Release(&tmp);
+    Py_DECREF(data_o);
+    return send_result(rc, k, stamp, held);
+#else
+    (void)r;
+    (void)msg;
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
+#if HIL_LOCK_FREE
+/* store `value` (a new reference; NULL: an allocation failed) in slot `field` of m, as the slot's
+ * member descriptor would (configure() checked each is a writable T_OBJECT_EX slot) */
 static inline int set_field(Ring *r, PyObject *m, int field, PyObject *value) {
     if (value == NULL)
         return -1;
-    int rc = Py_TYPE(r->descr[field])->tp_descr_set(r->descr[field], m, value);
-    Py_DECREF(value);
-    return rc;
+    PyObject **addr = (PyObject **)((char *)m + r->offset[field]);
+    PyObject *old = *addr;
+    *addr = value;
+    Py_XDECREF(old);
+    return 0;
 }
 
 static inline PyObject *new_bool(int b) {
@@ -529,12 +671,27 @@ static inline PyObject *new_bool(int b) {
     return o;
 }
 
-static PyObject *build_message(Ring *r, uint64_t stamp, uint64_t sender, uint32_t arb, uint16_t flags,
-                               uint8_t dlc, const unsigned char *data, uint8_t length) {
+/* a new, empty can.Message with its channel set: wait() makes one before it sleeps, so the
+ * frame that wakes it needs only its own fields stored */
+static PyObject *new_message(Ring *r) {
     PyObject *m = r->msg_type->tp_alloc(r->msg_type, 0);
     if (m == NULL)
         return NULL;
     Py_INCREF(r->channel);
+    set_field(r, m, F_CHANNEL, r->channel);
+    return m;
+}
+
+/* the frame as a Message: *spare (made by new_message, then taken: *spare = NULL) or a new one */
+static PyObject *build_message(Ring *r, PyObject **spare, uint64_t stamp, uint64_t sender, uint32_t arb,
+                               uint16_t flags, uint8_t dlc, const unsigned char *data, uint8_t length) {
+    PyObject *m;
+    if (spare != NULL && *spare != NULL) {
+        m = *spare;
+        *spare = NULL;
+    } else if ((m = new_message(r)) == NULL) {
+        return NULL;
+    }
     if (set_field(r, m, F_TIMESTAMP, PyFloat_FromDouble((double)stamp / 1e9)) < 0
         || set_field(r, m, F_ARB, PyLong_FromUnsignedLong(arb)) < 0
         || set_field(r, m, F_EXT_, new_bool(flags & 1)) < 0
@@ -543,7 +700,6 @@ static PyObject *build_message(Ring *r, uint64_t stamp, uint64_t sender, uint32_
         || set_field(r, m, F_FD_, new_bool(flags & 8)) < 0
         || set_field(r, m, F_BRS_, new_bool(flags & 16)) < 0
         || set_field(r, m, F_ESI_, new_bool(flags & 32)) < 0
-        || set_field(r, m, F_CHANNEL, r->channel) < 0
         || set_field(r, m, F_DLC, PyLong_FromLong(dlc)) < 0
         || set_field(r, m, F_DATA, PyByteArray_FromStringAndSize((const char *)data, length)) < 0
         || set_field(r, m, F_IS_RX, new_bool(sender != r->node_id)) < 0) {
@@ -561,8 +717,22 @@ static PyObject *build_message(Ring *r, uint64_t stamp, uint64_t sender, uint32_
  *   (-2, k, word)   claimed, not yet published; word = its writer's busy mark, 0 if not seen yet
  *   (-3, k + 1, 0)  overwritten before or while we copied it: lost
  * Needs configure() first. */
+#if HIL_LOCK_FREE
+static PyObject *recv_into(Ring *r, PyObject **spare);
+#endif
+
 static PyObject *ring_recv(Ring *r, PyObject *Py_UNUSED(ignored)) {
 #if HIL_LOCK_FREE
+    return recv_into(r, NULL);
+#else
+    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
+    return NULL;
+#endif
+}
+
+#if HIL_LOCK_FREE
+/* recv(), the frame built in *spare when there is one (see build_message) */
+static PyObject *recv_into(Ring *r, PyObject **spare) {
     if (ring_check(r) < 0)
         return NULL;
     if (r->msg_type == NULL) {
@@ -611,13 +781,10 @@ static PyObject *ring_recv(Ring *r, PyObject *Py_UNUSED(ignored)) {
         r->next_seq = k + 1;
         if (sender == r->node_id && !r->receive_own)
             continue;
-        return build_message(r, stamp, sender, arb, flags, body[22], body + 24, length);
+        return build_message(r, spare, stamp, sender, arb, flags, body[22], body + 24, length);
     }
-#else
-    PyErr_SetString(PyExc_NotImplementedError, "hil_shm lock-free ring: not built for this machine");
-    return NULL;
-#endif
 }
+#endif
 
 /* set_fifo(fd): this node's own wake FIFO (opened O_RDWR | O_NONBLOCK), owned by the ring from
  * now on: wait(FLAG_PIPE, ...) sleeps on it, release() closes it */
@@ -644,23 +811,39 @@ static PyObject *ring_set_fifo(Ring *r, PyObject *arg) {
 #endif
 }
 
-/* wait(flag, timeout_s): sleep until a writer wakes this node, then recv(). One call for what
- * the Python wait loop did, so the reader's path from its wake-up to the frame is short:
- *   raise the wait flag to `flag` with a full barrier (xchg); re-check the ring (a frame
- *   published before the flag was visible is found here: docs/hil_shm.md, "No lost wake-up");
- *   sleep, the GIL released, in ppoll() on the FIFO (FLAG_PIPE) or FUTEX_WAIT on `published`
- *   (FLAG_FUTEX) for at most timeout_s; drain the FIFO; lower the flag; recv().
- * Returns what recv() returns; None on a timeout or a spurious wake-up (the caller loops). A
- * frame claimed but not yet published (status -2) before the sleep is slept on: its publish
- * wakes us. Raises ValueError when the ring was released (bus shut down) during the sleep. */
+/* wait(flag, timeout_s, chunk_s): the next frame for this node, sleeping until a writer wakes
+ * this node or timeout_s (None: for ever) has passed. All of recv(timeout)'s waiting in one C
+ * call, so the reader's path from its wake-up to the frame is short (no Python between them):
+ *   recv() once (a frame already there is returned, the flag untouched; timeout_s 0 stops here);
+ *   read `published` (the futex word), raise the wait flag to `flag` with a full barrier (xchg),
+ *   re-check the ring (a frame published before the flag was visible is found here:
+ *   docs/hil_shm.md, "No lost wake-up"); then until a frame or the timeout: sleep, the GIL
+ *   released, in ppoll() on the FIFO (FLAG_PIPE) or FUTEX_WAIT on `published` (FLAG_FUTEX), at
+ *   most chunk_s at a time; drain the FIFO; check for signals (Ctrl-C) and a release() by
+ *   another thread; read `published` again, re-check. The flag stays up for the whole wait and
+ *   goes down before the return.
+ * Returns what recv() returns: a Message, a status tuple (handled by the caller, who calls again),
+ * or None once the timeout has passed. A frame claimed but not yet published (status -2) before
+ * the first sleep is slept on (its publish wakes us); seen again after a sleep it is returned, so
+ * the caller can time a stalled writer out. Raises ValueError when the ring was released (bus
+ * shut down) during a sleep. */
+#if HIL_LOCK_FREE
+/* a recv() status (-2, k, word): frame k claimed, not yet published */
+static inline int is_pending(PyObject *got) {
+    return PyTuple_Check(got) && PyTuple_GET_SIZE(got) == 3 && PyLong_AsLong(PyTuple_GET_ITEM(got, 0)) == -2;
+}
+#endif
+
 static PyObject *ring_wait(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
 #if HIL_LOCK_FREE
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "wait(flag, timeout_s)");
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "wait(flag, timeout_s, chunk_s)");
         return NULL;
     }
     long flag = PyLong_AsLong(args[0]);
-    double timeout_s = PyFloat_AsDouble(args[1]);
+    int forever = args[1] == Py_None;
+    double timeout_s = forever ? 0.0 : PyFloat_AsDouble(args[1]);
+    double chunk_s = PyFloat_AsDouble(args[2]);
     if (PyErr_Occurred())
         return NULL;
     if (ring_check(r) < 0)
@@ -674,48 +857,85 @@ static PyObject *ring_wait(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
         PyErr_SetString(PyExc_RuntimeError, "hil_shm ring: wait for the pipe needs set_fifo() first");
         return NULL;
     }
-    if (timeout_s < 0)
-        timeout_s = 0;
+    if (!(chunk_s > 0)) {
+        PyErr_Format(PyExc_ValueError, "hil_shm ring: wait chunk_s %g, expected > 0", chunk_s);
+        return NULL;
+    }
+    if (!(timeout_s > 0))
+        timeout_s = 0;  /* also NaN */
+    uint64_t chunk_ns = chunk_s >= 1e9 ? (uint64_t)1e18 : (uint64_t)(chunk_s * 1e9);
+    uint64_t deadline = 0;  /* forever */
+    if (!forever)
+        deadline = mono_ns() + (timeout_s >= 1e9 ? (uint64_t)1e18 : (uint64_t)(timeout_s * 1e9));
+    /* a frame waiting already (a reader behind a burst): taken without the flag, so no writer
+     * sees it raised for nothing and pays a wake-up syscall */
+    PyObject *got = ring_recv(r, NULL);
+    if (got == NULL || (got != Py_None && !is_pending(got)) || (!forever && timeout_s == 0))
+        return got;
+    Py_DECREF(got);
     unsigned char *flags = (unsigned char *)r->wait_flags;
     uint32_t *futex_word = (uint32_t *)&r->words[W_PUBLISHED];  /* low 32 bits, little-endian */
     uint32_t expected = __atomic_load_n(futex_word, __ATOMIC_ACQUIRE);
     __atomic_exchange_n(&flags[r->node_index], (unsigned char)flag, __ATOMIC_SEQ_CST);
-    PyObject *got = ring_recv(r, NULL);
-    if (got == NULL) {
-        __atomic_store_n(&flags[r->node_index], 0, __ATOMIC_RELEASE);
-        return NULL;
-    }
-    int pending = got != NULL && PyTuple_Check(got) && PyTuple_GET_SIZE(got) == 3
-                  && PyLong_AsLong(PyTuple_GET_ITEM(got, 0)) == -2;
-    if (got != Py_None && !pending) {
-        __atomic_store_n(&flags[r->node_index], 0, __ATOMIC_RELEASE);
-        return got;
-    }
-    Py_DECREF(got);
-    struct timespec ts;
-    ts.tv_sec = (time_t)timeout_s;
-    ts.tv_nsec = (long)((timeout_s - (double)ts.tv_sec) * 1e9);
-    int fd = r->fifo_fd;
-    int woken = 0;
-    Py_BEGIN_ALLOW_THREADS
-    if (flag == FLAG_PIPE) {
-        struct pollfd pfd = {.fd = fd, .events = POLLIN, .revents = 0};
-        woken = ppoll(&pfd, 1, &ts, NULL) > 0;
-    } else {
-        syscall(SYS_futex, futex_word, FUTEX_WAIT, expected, &ts, NULL, 0);
-    }
-    Py_END_ALLOW_THREADS
-    if (!r->has_view) {  /* shut down by another thread meanwhile: the mapping may be gone */
-        PyErr_SetString(PyExc_ValueError, "hil_shm ring released (bus shut down)");
-        return NULL;
-    }
-    if (woken) {  /* with the GIL: release() closes the descriptor under it, so it is still ours */
-        char buf[64];
-        while (read(fd, buf, sizeof buf) == (ssize_t)sizeof buf) {
+    got = ring_recv(r, NULL);
+    int slept = 0;
+    PyObject *spare = NULL;  /* the Message the waking frame is built in, made before the sleep */
+    for (;;) {
+        if (got == NULL)
+            break;
+        if (got != Py_None && (slept || !is_pending(got)))
+            break;
+        Py_DECREF(got);
+        got = NULL;
+        if (spare == NULL && (spare = new_message(r)) == NULL)
+            break;
+        uint64_t left = chunk_ns;
+        if (!forever) {
+            uint64_t now = mono_ns();
+            if (now >= deadline) {
+                Py_INCREF(Py_None);
+                got = Py_None;
+                break;
+            }
+            if (deadline - now < left)
+                left = deadline - now;
         }
+        struct timespec ts;
+        ts.tv_sec = (time_t)(left / 1000000000ULL);
+        ts.tv_nsec = (long)(left % 1000000000ULL);
+        int fd = r->fifo_fd;
+        int woken = 0;
+        uint64_t woken_ns;
+        Py_BEGIN_ALLOW_THREADS
+        if (flag == FLAG_PIPE) {
+            struct pollfd pfd = {.fd = fd, .events = POLLIN, .revents = 0};
+            woken = ppoll(&pfd, 1, &ts, NULL) > 0;
+        } else {
+            syscall(SYS_futex, futex_word, FUTEX_WAIT, expected, &ts, NULL, 0);
+        }
+        woken_ns = mono_ns();
+        Py_END_ALLOW_THREADS
+        if (!r->has_view) {  /* shut down by another thread meanwhile: the mapping may be gone */
+            Py_XDECREF(spare);
+            PyErr_SetString(PyExc_ValueError, "hil_shm ring released (bus shut down)");
+            return NULL;
+        }
+        r->last_woken_ns = woken_ns;
+        slept = 1;
+        if (woken) {  /* with the GIL: release() closes the descriptor under it, so it is still ours */
+            char buf[64];
+            while (read(fd, buf, sizeof buf) == (ssize_t)sizeof buf) {
+            }
+        }
+        if (PyErr_CheckSignals() < 0)  /* Ctrl-C: the handler's exception, at once */
+            break;
+        expected = __atomic_load_n(futex_word, __ATOMIC_ACQUIRE);  /* before the re-check */
+        got = recv_into(r, &spare);
+        r->last_built_ns = mono_ns();
     }
     __atomic_store_n(&flags[r->node_index], 0, __ATOMIC_RELEASE);
-    return ring_recv(r, NULL);
+    Py_XDECREF(spare);
+    return got;
 #else
     (void)r;
     (void)args;
@@ -727,6 +947,12 @@ static PyObject *ring_wait(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
 
 static PyMemberDef ring_members[] = {
     {"next_seq", T_ULONGLONG, offsetof(Ring, next_seq), 0, "the next frame recv() looks at"},
+    {"last_wake_ns", T_ULONGLONG, offsetof(Ring, last_wake_ns), READONLY,
+     "writer: CLOCK_MONOTONIC ns just before its last wake-up syscall (0: none yet)"},
+    {"last_woken_ns", T_ULONGLONG, offsetof(Ring, last_woken_ns), READONLY,
+     "reader: CLOCK_MONOTONIC ns when its last sleep in wait() returned, before the GIL (0: none)"},
+    {"last_built_ns", T_ULONGLONG, offsetof(Ring, last_built_ns), READONLY,
+     "reader: CLOCK_MONOTONIC ns when wait() had the ring re-checked after that sleep (0: none)"},
     {NULL, 0, 0, 0, NULL},
 };
 
@@ -737,6 +963,8 @@ static PyMethodDef ring_methods[] = {
      "configure(message_type, channel, receive_own, deliver_at_stamp): what recv() builds"},
     {"send", (PyCFunction)(void (*)(void))ring_send, METH_FASTCALL,
      "send(arbitration_id, flags, dlc, data, wire_ns): claim, stamp, publish; see the module source"},
+    {"send_message", (PyCFunction)ring_send_message, METH_O,
+     "send_message(msg): send() of a can.Message read in C (no bit-rate model); 0: refused"},
     {"send_claimed", (PyCFunction)(void (*)(void))ring_send_claimed, METH_FASTCALL,
      "send_claimed(k, stamp, steal_word, arbitration_id, flags, dlc, data): finish a held claim"},
     {"set_wake", (PyCFunction)ring_set_wake, METH_VARARGS,
@@ -747,8 +975,9 @@ static PyMethodDef ring_methods[] = {
     {"set_fifo", (PyCFunction)ring_set_fifo, METH_O,
      "set_fifo(fd): this node's wake FIFO, owned (and closed by release()) by the ring from now on"},
     {"wait", (PyCFunction)(void (*)(void))ring_wait, METH_FASTCALL,
-     "wait(flag, timeout_s): raise the wait flag, re-check, sleep on the FIFO (2) or the futex (1), "
-     "recv(); None on a timeout or spurious wake-up"},
+     "wait(flag, timeout_s, chunk_s): raise the wait flag, re-check, sleep on the FIFO (2) or the "
+     "futex (1) in sleeps of at most chunk_s until a frame or the timeout (None: for ever); what "
+     "recv() returns, None once the timeout has passed"},
     {"release", (PyCFunction)ring_release, METH_NOARGS,
      "drop the buffer on the mapping and close the cached wake FIFO descriptors"},
     {NULL, NULL, 0, NULL},

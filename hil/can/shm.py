@@ -53,17 +53,18 @@ from typing import Any
 import can
 from can import BusState, CanProtocol, Message
 
-from hil.can.shm_flock import F_BRS, F_ERR, F_ESI, F_EXT, F_FD, F_RTR, poll_flock, send_flock
+import hil.can.shm_waiting as _waiting
+from hil.can.shm_flock import poll_flock, send_flock
+from hil.can.shm_pipe import FLAG_FUTEX, FLAG_PIPE
 from hil.can.shm_segment import (
     DATA_BYTES,
     W_BUS_BUSY_NS,
-    W_BUS_FREE_NS,
     W_WRITE_SEQ,
     Segment,
     list_channels,
 )
+from hil.can.shm_send import frame_flags, refuse, send_rare, wait_for_tx_queue
 from hil.can.shm_stall import frame_missing, send_held
-from hil.can.shm_wait import precise_sleeps
 from hil.can.shm_waiting import check_wait_mode, resolve_wait_mode, wait_for_frame
 from hil.can.shm_wire import wire_time_ns
 
@@ -72,6 +73,8 @@ LOG = logging.getLogger(__name__)
 _BUS_LOG = logging.getLogger("can.bus")
 
 _now_ns = time.monotonic_ns
+_perf_ns = time.perf_counter_ns
+
 
 DEFAULT_CHANNEL = "shm0"
 
@@ -189,6 +192,9 @@ class ShmBus(can.BusABC):
         self._node_id = self._seg.node_id
         self._ring = self._seg.ring  # the compiled lock-free ring, None with flock writers
         self._ring_send = None if self._ring is None else self._ring.send
+        # no bit-rate model: the Message read, checked and sent in one C call
+        self._ring_send_message = (None if self._ring is None or self._seg.bitrate
+                                   else self._ring.send_message)
         self._ring_poll = None if self._ring is None else self._ring.recv
         self._stall_ns = int(stall_timeout_s * 1e9)
         self._pending_k = 0
@@ -207,12 +213,14 @@ class ShmBus(can.BusABC):
         self._futex = self._seg.futex if wait == "futex" else None
         # lock-free ring: raise the flag, re-check, sleep, drain and receive in one C call
         self._ring_wait = None if self._ring is None or wait == "poll" else self._ring.wait
+        self._wait_flag = FLAG_PIPE if wait == "pipe" else FLAG_FUTEX
+        self._fifo_needed = wait == "pipe"  # created on the first recv that may sleep
         self._load_mark = (time.monotonic_ns(), self._u64[W_BUS_BUSY_NS])
         # frames published before we attached are not ours to see (a node joining a running bus)
         self._next_seq = self._u64[W_WRITE_SEQ] + 1
         if self._ring is not None:
             self._ring.next_seq = self._next_seq
-            self._ring.configure(Message, name, self.receive_own_messages, bool(self._bitrate))
+            self._ring.configure(Message, name, self.receive_own_messages, bool(self._bitrate), self._fd)
         self._last_frame_s = time.monotonic()
         super().__init__(channel=name, can_filters=can_filters, **kwargs)
 
@@ -227,22 +235,27 @@ class ShmBus(can.BusABC):
         """
         if self._is_shutdown:
             raise self._closed_error()
+        send_message = self._ring_send_message
+        if send_message is not None:  # read, check, claim, stamp, write, publish, wake: one C call
+            k = send_message(msg)
+            if k.__class__ is not int or k <= 0:
+                send_rare(self, msg, k)
+            self.stats.frames_sent += 1
+            return
         data = msg.data
         length = len(data)
         fd_frame = msg.is_fd
         ext = msg.is_extended_id
         if (length > (DATA_BYTES if fd_frame else 8) or (fd_frame and not self._fd)
                 or msg.arbitration_id >> (29 if ext or msg.is_error_frame else 11)):
-            self._refuse(msg)
-        flags = ((F_EXT if ext else 0) | (F_RTR if msg.is_remote_frame else 0)
-                 | (F_ERR if msg.is_error_frame else 0) | (F_FD if fd_frame else 0)
-                 | (F_BRS if msg.bitrate_switch else 0) | (F_ESI if msg.error_state_indicator else 0))
+            refuse(self, msg)
+        flags = frame_flags(msg)
         wire_ns = 0
         if self._bitrate:
             wire_ns = 0 if msg.is_error_frame else wire_time_ns(
                 length, ext, fd_frame, msg.bitrate_switch, msg.is_remote_frame, self._bitrate,
                 self._data_bitrate)
-            self._wait_for_tx_queue(timeout)
+            wait_for_tx_queue(self, timeout)
         ring_send = self._ring_send
         if ring_send is not None:  # lock-free: claim, stamp, write, publish, wake in one C call
             k = ring_send(msg.arbitration_id, flags, msg.dlc & 0xFF, data, wire_ns)
@@ -252,21 +265,6 @@ class ShmBus(can.BusABC):
             return
         send_flock(self, msg, flags, length, wire_ns)
 
-    def _wait_for_tx_queue(self, timeout: float | None) -> None:
-        """Bit-rate model: wait while the frames already queued occupy the wire > tx_queue_s."""
-        deadline = None if timeout is None else _now_ns() + int(timeout * 1e9)
-        while True:
-            now = _now_ns()
-            backlog_ns = self._u64[W_BUS_FREE_NS] - now
-            if backlog_ns <= self._tx_queue_ns:
-                return
-            if deadline is not None and now >= deadline:
-                raise can.CanOperationError(
-                    f"hil_shm channel {self.channel}: transmit queue full: the bus is busy for "
-                    f"{backlog_ns / 1e6:.1f} ms more (limit tx_queue_s={self._tx_queue_ns / 1e9:g} s)")
-            precise_sleeps()
-            time.sleep(min(self._poll_s * 5, (backlog_ns - self._tx_queue_ns) / 1e9))
-
     def bus_load(self) -> float:
         """Bit-rate model: the fraction of time the wire was busy since the previous call (or since
         this node attached); 0.0 without a bit rate. Frames queued for the future count already."""
@@ -274,16 +272,6 @@ class ShmBus(can.BusABC):
         t0, busy0 = self._load_mark
         self._load_mark = (now, busy)
         return (busy - busy0) / (now - t0) if now > t0 else 0.0
-
-    def _refuse(self, msg: Message) -> None:
-        if msg.is_fd and not self._fd:
-            why = "FD frame on a bus opened with fd=False"
-        elif len(msg.data) > (DATA_BYTES if msg.is_fd else 8):
-            why = f"{len(msg.data)} data bytes, at most {DATA_BYTES if msg.is_fd else 8} in this frame type"
-        else:
-            why = (f"identifier 0x{msg.arbitration_id:X} exceeds "
-                   f"{'29' if msg.is_extended_id else '11'} bits")
-        raise can.CanOperationError(f"hil_shm channel {self.channel}: cannot send: {why}")
 
     def _poll(self) -> Message | None:
         """The next frame for this node, or None when it has seen everything published."""
@@ -308,21 +296,42 @@ class ShmBus(can.BusABC):
                         "this warning is given once)", self.channel, n_frames, self._n)
 
     def recv(self, timeout: float | None = None) -> Message | None:
-        """python-can's :meth:`can.BusABC.recv` (filters, waiting, ``timeout``), with a shortcut
-        for the common case of the lock-free ring: a frame already waiting that passes the filters
-        is returned at once (the base class's loop, clock reads and log call cost ~1 µs a frame).
+        """python-can's :meth:`can.BusABC.recv` (filters, waiting, ``timeout``). With the
+        lock-free ring a reader that waits does it in one C call (``Ring.wait``): the frame that
+        wakes it comes back without python-can's loop, clock reads and log call between (each of
+        which, run cold after a sleep, costs microseconds: docs/hil_shm.md, "One-way latency").
 
         :param timeout: seconds to wait for a frame; None waits for ever.
         :raises can.CanOperationError: on a bus shut down (or inherited across ``fork()``).
         """
-        if self._ring_poll is not None and not self._is_shutdown:
+        wait = self._ring_wait
+        if wait is not None and not self._is_shutdown:
+            # everything but the frame is looked up before the sleep: the few bytecodes after the
+            # wake-up run cold (each costs several times what it costs hot)
+            t0_ns = _perf_ns()
+            if self._fifo_needed:
+                self._seg.open_wake_fifo()
+                self._fifo_needed = False
+            plain = self._filters is None
+            stats = self.stats
+            log = _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL)
+            try:
+                got = wait(self._wait_flag, timeout, _waiting.CHUNK_S)
+            except (ValueError, TypeError) as err:  # released by shutdown() in another thread
+                raise self._closed_error() from err
+            if got is None or got.__class__ is tuple or not plain:
+                return _waiting.recv_rest(self, got, timeout, t0_ns)
+            stats.frames_received += 1
+            if log:
+                _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", got)
+            return got
+        if self._ring_poll is not None and not self._is_shutdown:  # wait="poll"
             try:
                 msg = self._poll()
             except (ValueError, TypeError) as err:  # released by shutdown() in another thread
                 raise self._closed_error() from err
             if msg is not None and (self._filters is None or self._matches_filters(msg)):
-                if self.wait_mode == "poll":
-                    self._last_frame_s = time.monotonic()
+                self._last_frame_s = time.monotonic()
                 if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
                     _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
                 return msg

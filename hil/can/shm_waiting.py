@@ -5,24 +5,29 @@
 sleep-polls; ``"auto"`` takes the first available of :data:`AUTO_ORDER`, and polls with the
 bit-rate model (its frames are due at their end time: a clock, not a wake-up). With the
 lock-free ring both wake-up kinds sleep in one C call, ``Ring.wait`` (flag, re-check, sleep with
-the GIL released, drain, receive); flock segments use the Python loops. See docs/hil_shm.md,
+the GIL released, drain, receive, until a frame or the timeout), called by ``ShmBus.recv``
+itself; flock segments use the Python loops. See docs/hil_shm.md,
 "Waking a reader".
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import TYPE_CHECKING
 
 from can import Message
 
-from hil.can.shm_pipe import FLAG_FUTEX, FLAG_PIPE, pipe_available, wait_pipe
+from hil.can.shm_pipe import FLAG_FUTEX, pipe_available, wait_pipe
 from hil.can.shm_segment import W_PUBLISHED
 from hil.can.shm_stall import frame_missing
 from hil.can.shm_wait import CHUNK_S, sleep_poll, wait_futex
 
 if TYPE_CHECKING:
     from hil.can.shm import ShmBus
+
+#: python-can's bus logger, where BusABC.recv logs every frame at RECV_LOGGING_LEVEL
+_BUS_LOG = logging.getLogger("can.bus")
 
 #: the ways :meth:`hil.can.shm.ShmBus.recv` can wait (``wait=``)
 WAIT_MODES = ("auto", "pipe", "futex", "poll")
@@ -54,10 +59,16 @@ def resolve_wait_mode(wait: str, have_futex: bool, bitrate_model: bool) -> str:
 
 
 def wait_for_frame(bus: ShmBus, timeout: float | None) -> Message | None:
-    """Sleep the bus's way until a frame for it arrives or ``timeout`` passes (None: never)."""
+    """Sleep the bus's way until a frame for it arrives or ``timeout`` passes (None: never); no
+    filters (python-can applies them after ``_recv_internal``)."""
     seg = bus._seg
-    if bus._ring_wait is not None:
-        return _wait_ring(bus, timeout)
+    if bus._ring_wait is not None:  # ShmBus.recv waits in Ring.wait itself; this is the base path
+        t0_ns = time.perf_counter_ns()
+        if bus._fifo_needed:
+            seg.open_wake_fifo()
+            bus._fifo_needed = False
+        got = bus._ring_wait(bus._wait_flag, timeout, CHUNK_S)
+        return recv_rest(bus, got, timeout, t0_ns, filtered=False)
     if bus.wait_mode == "pipe":
         return wait_pipe(bus._poll, seg.open_wake_fifo(), seg.raise_flag, timeout,
                          lambda: not bus._is_shutdown)
@@ -69,27 +80,40 @@ def wait_for_frame(bus: ShmBus, timeout: float | None) -> Message | None:
     return sleep_poll(bus._poll, timeout, bus._nap_s)
 
 
-def _wait_ring(bus: ShmBus, timeout: float | None) -> Message | None:
-    """Lock-free ring, pipe or futex: sleep in ``Ring.wait`` (C), each sleep capped at
-    ``CHUNK_S``, handling the ring's status tuples as :meth:`ShmBus._poll` does."""
-    flag = FLAG_PIPE if bus.wait_mode == "pipe" else FLAG_FUTEX
-    if flag == FLAG_PIPE:
-        bus._seg.open_wake_fifo()  # once: created on this node's first sleep
+def recv_rest(bus: ShmBus, got: Message | tuple[int, int, int] | None, timeout: float | None,
+              t0_ns: int, filtered: bool = True) -> Message | None:
+    """The rest of :meth:`ShmBus.recv` with the lock-free ring, after ``Ring.wait`` returned
+    ``got`` and it was not simply the frame to return: None (the timeout passed), a status of
+    the ring (handled as :meth:`ShmBus._poll` does), or a frame for python-can's filters. Waits
+    on in ``Ring.wait`` for what is left of ``timeout`` (counted from ``t0_ns``, perf_counter).
+
+    :param filtered: apply the bus's filters (False: the caller does, as python-can's
+        ``BusABC.recv`` after ``_recv_internal``).
+    :raises can.CanOperationError: when the bus is shut down meanwhile.
+    """
     wait = bus._ring_wait
     assert wait is not None
-    deadline = None if timeout is None else time.monotonic() + timeout
     while True:
-        left = CHUNK_S if deadline is None else deadline - time.monotonic()
-        if left <= 0:
+        if got is None:  # Ring.wait gives None only once the timeout has passed
             return None
-        got = wait(flag, left if left < CHUNK_S else CHUNK_S)
-        if got is None:  # a timeout or a spurious wake-up
-            continue
-        if got.__class__ is tuple:  # a status of frame next_seq
-            if frame_missing(bus, got):
-                msg = bus._poll()
-                if msg is not None:
-                    return msg
-            continue
-        bus.stats.frames_received += 1
-        return got
+        if got.__class__ is tuple:
+            moved_on = frame_missing(bus, got)
+        else:
+            msg: Message = got  # type: ignore[assignment]
+            bus.stats.frames_received += 1
+            if not filtered or bus._filters is None or bus._matches_filters(msg):
+                if filtered and _BUS_LOG.isEnabledFor(bus.RECV_LOGGING_LEVEL):
+                    _BUS_LOG.log(bus.RECV_LOGGING_LEVEL, "Received: %s", msg)
+                return msg
+            moved_on = True  # filtered out: the next one may be there already
+        left = None
+        if timeout is not None:
+            left = timeout - (time.perf_counter_ns() - t0_ns) / 1e9
+            if left <= 0:
+                if not moved_on:  # frame k still claimed, unpublished: time is up
+                    return None
+                left = 0.0  # one more look, no sleep
+        try:
+            got = wait(bus._wait_flag, left, CHUNK_S)
+        except (ValueError, TypeError) as err:  # released by shutdown() in another thread
+            raise bus._closed_error() from err
