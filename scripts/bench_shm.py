@@ -5,9 +5,15 @@ rounds, and the worst max):
 
 - ``send`` and ``recv`` cost per frame: one process, two bus objects, each call timed alone
   (recv of a frame already waiting, ``recv(timeout)`` that returns at once);
-- one-way latency between two processes: the sender stamps ``perf_counter_ns()`` (CLOCK_MONOTONIC,
-  one clock for every process on Linux) into the frame every ``--period-us``; the reader waits in
-  ``recv(timeout=1.0)`` and subtracts the stamp from its own clock when recv returns;
+- one-way latency between two processes: every ``--period-us`` the sender (released on absolute
+  deadlines like the real-time target, hil/rt: sleep to r - 100 µs, then spin) builds a probe
+  frame carrying its number, reads ``perf_counter_ns()`` (CLOCK_MONOTONIC, one clock for every
+  process on Linux) and calls ``send``; the reader waits in ``recv(timeout=1.0)`` and reads its
+  clock when recv returns. The Message is built before the clock read: building it is the
+  application's cost, not the bus's (``build`` gives it apart). For hil_shm the one-way time is
+  also split at the bus's own stamps: the frame's claim (its timestamp), the
+  writer's wake-up syscall and the reader's return from its sleep (``Ring.last_wake_ns``,
+  ``last_woken_ns``, ``last_built_ns``);
 - sustained ``--rate`` frames/s for ``--sustain-s`` between two processes (bursts of 10 frames
   every 10/rate s, like a 1 kHz HIL tick with ten frames): frames lost = sent - received.
 
@@ -18,16 +24,20 @@ the futex wait of before that call (the wait loop in Python, ``hil.can.shm_wait.
 flock segments still do), ``hil_shm-poll`` is ``wait="poll"`` (20 µs sleeps);
 ``hil_shm-flock`` is the pure-Python fallback (``HIL_SHM_LOCK_FREE=0``: writers take ``flock``).
 ``pipe-floor`` is the host's wake floor: the same one-way probe through a plain pipe, the reader
-blocked in ``os.read`` (latency only). ``--locks`` adds what one lock/unlock pair of each candidate
-primitive costs here (flock, a process-shared POSIX semaphore through ctypes) beside a bare ctypes
-call and a whole lock-free send. hil_shm runs in the host's namespace; udp_multicast only inside a
-private network namespace (``hil.testing.netns``). All run as the same worker command
+blocked in ``os.read`` (latency only; the clock read just before ``os.write``). ``--locks`` adds
+what one lock/unlock pair of each candidate primitive costs here (flock, a process-shared POSIX
+semaphore through ctypes) beside a bare ctypes call and a whole lock-free send. hil_shm runs in
+the host's namespace; udp_multicast only inside a private network namespace
+(``hil.testing.netns``). All run as the same worker command
 (``--worker``), so all pay the same process start-up; ``--cpu N`` pins every worker and its
-children to CPU N. Usage::
+children to CPU N; ``--baseline DIR`` runs every hil_shm bus a second time in each round with
+``hil`` imported from another checkout DIR (its compiled module built in place; the row is named
+after DIR; repeatable), so versions are compared in one run. Usage::
 
     python scripts/bench_shm.py                 # every bus, 2 rounds, a table
     python scripts/bench_shm.py --rounds 3 --json out.json
     python scripts/bench_shm.py --rounds 3 --only hil_shm-pipe,hil_shm-futex,pipe-floor
+    python scripts/bench_shm.py --rounds 3 --only hil_shm,pipe-floor --baseline /tmp/main
 """
 
 from __future__ import annotations
@@ -48,7 +58,9 @@ from typing import Any
 import can
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+#: --baseline: the workers of the second version import hil from the checkout named here
+ROOT_ENV = "BENCH_SHM_HIL_ROOT"
+sys.path.insert(0, os.environ.get(ROOT_ENV, str(ROOT)))
 
 BURST = 10
 #: hil_shm (lock-free ring, wait="auto"), its wait modes forced, hil_shm-flock (the fallback's
@@ -131,12 +143,19 @@ def measure_locks(n: int) -> dict[str, float]:
     return out
 
 
+#: the sender sleeps until this long before its release, then spins (hil/rt's spin window)
+SPIN_WINDOW_NS = 100_000
+
+
 def _sleep_until_ns(t_ns: int) -> None:
-    while True:
-        left = t_ns - time.perf_counter_ns()
-        if left <= 0:
-            return
-        time.sleep(left / 1e9 if left > 200_000 else 0)
+    """Sleep to ``t_ns - SPIN_WINDOW_NS``, then spin to ``t_ns`` without syscalls, as the
+    real-time target's loop does (hil/rt/scheduler.py)."""
+    clock = time.perf_counter_ns
+    left = t_ns - clock()
+    if left > SPIN_WINDOW_NS:
+        time.sleep((left - SPIN_WINDOW_NS) / 1e9)
+    while clock() < t_ns:
+        pass
 
 
 def _precise_timers() -> None:
@@ -177,70 +196,99 @@ def measure_costs(interface: str, channel: str, n: int) -> dict[str, float]:
 def _latency_reader(interface: str, channel: str, n: int, ready: Any, out: Any) -> None:
     _precise_timers()
     bus = _open(interface, channel)
-    lat_us: list[float] = []
-    claim_us: list[float] = []  # from the sender's clock read to the frame's stamp (its claim)
+    ring = getattr(bus, "_ring", None)  # hil_shm's compiled ring: its wake-up stamps
+    clock = time.perf_counter_ns
+    rows: list[tuple[int, int, int, int, int]] = []  # frame, recv returned, claim, woken, built
     try:
         ready.set()
-        while len(lat_us) < n:
+        while len(rows) < n:
             msg = bus.recv(timeout=1.0)
-            now = time.perf_counter_ns()
+            now = clock()
             if msg is None:
                 break
-            t_sent = struct.unpack("<Q", msg.data)[0]
-            lat_us.append((now - t_sent) / 1e3)
-            claim_us.append((msg.timestamp * 1e9 - t_sent) / 1e3)  # hil_shm: CLOCK_MONOTONIC too
+            rows.append((struct.unpack("<Q", msg.data)[0], now, round(msg.timestamp * 1e9),
+                         getattr(ring, "last_woken_ns", 0), getattr(ring, "last_built_ns", 0)))
     finally:
         bus.shutdown()
-    out.put((lat_us, claim_us))
+    out.put(rows)
+
+
+def _probe(i: int) -> can.Message:
+    return can.Message(arbitration_id=0x10, is_extended_id=False, data=struct.pack("<Q", i))
 
 
 def measure_latency(interface: str, channel: str, n: int, period_us: int) -> dict[str, float]:
-    """One-way latency sender process -> reader process waiting in recv(timeout), in µs."""
+    """One-way latency sender process -> reader process waiting in recv(timeout), in µs, and (for
+    hil_shm) its stages at the bus's own stamps."""
     ctx = multiprocessing.get_context("spawn")
     ready, out = ctx.Event(), ctx.Queue()
     proc = ctx.Process(target=_latency_reader, args=(interface, channel, n, ready, out))
     tx = _open(interface, channel)
+    ring = getattr(tx, "_ring", None)
+    clock = time.perf_counter_ns
     try:
         proc.start()
         if not ready.wait(60):
             raise RuntimeError("latency reader did not start within 60 s")
         _precise_timers()
         time.sleep(0.1)
-        t_next = time.perf_counter_ns()
-        send_us = []  # each send finds the reader asleep: the wake-up's cost to the writer
-        for _ in range(n):
+        t_next = clock()
+        build_ns, t_send, t_ret, t_wake = [], [], [], []
+        for i in range(n):
             t_next += period_us * 1000
             _sleep_until_ns(t_next)
-            msg = can.Message(arbitration_id=0x10, is_extended_id=False,
-                              data=struct.pack("<Q", time.perf_counter_ns()))
-            t0 = time.perf_counter_ns()
+            t_b = clock()
+            msg = _probe(i)
+            t0 = clock()
             tx.send(msg)
-            send_us.append((time.perf_counter_ns() - t0) / 1e3)
-        lat_us, claim_us = out.get(timeout=60)
+            t1 = clock()
+            build_ns.append(t0 - t_b)
+            t_send.append(t0)
+            t_ret.append(t1)  # each send finds the reader asleep: the wake-up's cost to the writer
+            t_wake.append(getattr(ring, "last_wake_ns", 0))
+        rows = out.get(timeout=60)
         proc.join(30)
     finally:
         tx.shutdown()
         if proc.is_alive():
             proc.kill()
-    res = {"lat_med_us": statistics.median(lat_us), "lat_p99_us": _pct(lat_us, 0.99),
-           "lat_max_us": max(lat_us), "lat_frames": len(lat_us), "lat_sent": n,
-           "wake_send_med_us": statistics.median(send_us)}
-    if interface.startswith("hil_shm"):  # udp_multicast stamps at receipt: no claim time
-        res["to_claim_med_us"] = statistics.median(claim_us)
+    lat = [(now - t_send[i]) / 1e3 for i, now, *_ in rows]
+    res = {"lat_med_us": statistics.median(lat), "lat_p99_us": _pct(lat, 0.99),
+           "lat_max_us": max(lat), "lat_frames": len(lat), "lat_sent": n,
+           "build_med_us": statistics.median(build_ns) / 1e3,
+           "wake_send_med_us": statistics.median(b - a for a, b in zip(t_send, t_ret, strict=True)) / 1e3}
+    if not interface.startswith("hil_shm"):  # udp_multicast stamps at receipt: no claim time
+        return res
+    stages: dict[str, list[int]] = {"to_claim": [], "claim_to_wake": [], "wake_to_woken": [],
+                                    "woken_to_built": [], "built_to_return": [], "claim_to_return": []}
+    for i, now, claim, woken, built in rows:
+        stages["to_claim"].append(claim - t_send[i])
+        stages["claim_to_return"].append(now - claim)
+        if woken and built and t_wake[i] and woken > t_wake[i] and built >= woken:  # woken by it
+            stages["claim_to_wake"].append(t_wake[i] - claim)
+            stages["wake_to_woken"].append(woken - t_wake[i])
+            stages["woken_to_built"].append(built - woken)
+            stages["built_to_return"].append(now - built)
+    for key, vals in stages.items():
+        if vals:
+            res[f"{key}_med_us"] = statistics.median(vals) / 1e3
+            res[f"{key}_p99_us"] = _pct(vals, 0.99) / 1e3
+    res["staged_frames"] = len(stages["wake_to_woken"])
     return res
 
 
 def _pipe_reader(fd_r: int, n: int, ready: Any, out: Any) -> None:
     _precise_timers()
-    lat_us: list[float] = []
+    rows: list[tuple[int, int]] = []  # frame, read returned
+    clock = time.perf_counter_ns
     ready.set()
-    while len(lat_us) < n:
+    while len(rows) < n:
         data = os.read(fd_r, 8)
-        now = time.perf_counter_ns()
+        now = clock()
         if len(data) < 8:
             break
-        lat_us.append((now - struct.unpack("<Q", data)[0]) / 1e3)
-    out.put(lat_us)
+        rows.append((struct.unpack("<Q", data)[0], now))
+    out.put(rows)
 
 
 def measure_wake_floor(n: int, period_us: int) -> dict[str, float]:
@@ -257,12 +305,17 @@ def measure_wake_floor(n: int, period_us: int) -> dict[str, float]:
             raise RuntimeError("pipe reader did not start within 60 s")
         _precise_timers()
         time.sleep(0.1)
-        t_next = time.perf_counter_ns()
-        for _ in range(n):
+        clock = time.perf_counter_ns
+        t_next = clock()
+        t_send = []
+        for i in range(n):
             t_next += period_us * 1000
             _sleep_until_ns(t_next)
-            os.write(fd_w, struct.pack("<Q", time.perf_counter_ns()))
-        lat_us: list[float] = out.get(timeout=60)
+            probe = struct.pack("<Q", i)
+            t0 = clock()
+            os.write(fd_w, probe)
+            t_send.append(t0)
+        lat_us = [(now - t_send[i]) / 1e3 for i, now in out.get(timeout=60)]
         proc.join(30)
     finally:
         os.close(fd_w)
@@ -356,19 +409,24 @@ def _worker_cmd(interface: str, args: argparse.Namespace) -> list[str]:
                 [] if args.cpu is None else ["--cpu", str(args.cpu)])
 
 
-def run_round(interface: str, args: argparse.Namespace) -> dict[str, Any] | None:
-    """One worker run; udp_multicast inside a private network namespace, never outside one."""
+def run_round(interface: str, args: argparse.Namespace,
+              hil_root: Path | None = None) -> dict[str, Any] | None:
+    """One worker run; udp_multicast inside a private network namespace, never outside one;
+    ``hil_root``: import hil from that checkout (``--baseline``)."""
     if interface == "udp_multicast":
         from hil.testing.netns import run_in_netns
 
         proc = run_in_netns(" ".join(_worker_cmd(interface, args)), cwd=ROOT, timeout_s=600)
     else:
+        env = None if hil_root is None else {**os.environ, ROOT_ENV: str(hil_root)}
         proc = subprocess.run(_worker_cmd(interface, args), cwd=ROOT, capture_output=True, text=True,
-                              timeout=600, check=False)
+                              timeout=600, check=False, env=env)
     if proc.returncode != 0:
         print(f"{interface} worker failed (rc {proc.returncode}): {proc.stderr[-800:]}")
         return None
     result: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
+    if hil_root is not None:
+        result["interface"] += f" ({hil_root.name})"
     return result
 
 
@@ -376,7 +434,7 @@ def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
     """Median over rounds of each figure; max of the max; sums of frames lost."""
     out: dict[str, Any] = {"rounds": len(rounds)}
     for key in rounds[0]:
-        vals = [r[key] for r in rounds]
+        vals = [r[key] for r in rounds if key in r]
         if key == "interface":
             out[key] = vals[0]
         elif key.endswith("max_us"):
@@ -390,13 +448,13 @@ def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
 
 def print_table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
     """The comparison table (µs; frames)."""
-    head = (f"{'bus':<14}{'send med':>9}{'p99':>7}{'recv med':>10}{'p99':>7}"
+    head = (f"{'bus':<21}{'send med':>9}{'p99':>7}{'recv med':>10}{'p99':>7}"
             f"{'1-way med':>11}{'p99':>8}{'max':>8}{'to claim':>9}{'wake send':>10}{'sent':>9}{'lost':>6}"
             f"{'overrun':>8}")
     print(f"\nper-frame cost (µs, {args.cost_frames} frames), one-way latency (µs, "
-          f"{args.latency_frames} frames every {args.period_us} µs; to claim: median from the "
-          f"sender's clock read to the frame's stamp, i.e. building the Message and send() up to "
-          f"its claim; wake send: the median send of those, each finding the reader asleep), "
+          f"{args.latency_frames} frames every {args.period_us} µs, from send() called to recv() "
+          f"returned; to claim: median from send() called to the frame's stamp, its claim in the "
+          f"ring; wake send: the median send of those, each finding the reader asleep), "
           f"{args.rate} frames/s for "
           f"{args.sustain_s} s (frames); medians of {rows[0]['rounds']} interleaved rounds")
     print(head)
@@ -406,13 +464,29 @@ def print_table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
         return f"{'-' if v is None else format(v, fmt):>{width}}"
 
     for r in rows:
-        print(f"{r['interface']:<14}{cell(r, 'send_med_us', 9, '.1f')}{cell(r, 'send_p99_us', 7, '.1f')}"
+        print(f"{r['interface']:<21}{cell(r, 'send_med_us', 9, '.1f')}{cell(r, 'send_p99_us', 7, '.1f')}"
               f"{cell(r, 'recv_med_us', 10, '.1f')}{cell(r, 'recv_p99_us', 7, '.1f')}"
               f"{cell(r, 'lat_med_us', 11, '.1f')}{cell(r, 'lat_p99_us', 8, '.1f')}"
               f"{cell(r, 'lat_max_us', 8, '.0f')}{cell(r, 'to_claim_med_us', 9, '.1f')}"
               f"{cell(r, 'wake_send_med_us', 10, '.1f')}"
               f"{cell(r, 'sustain_sent', 9, 'd')}"
               f"{cell(r, 'sustain_lost', 6, 'd')}{cell(r, 'sustain_overrun', 8, 'd')}")
+    staged = [r for r in rows if "to_claim_med_us" in r or "build_med_us" in r]
+    if not staged:
+        return
+    stages = (("build_med_us", "build"), ("to_claim_med_us", "to claim"),
+              ("claim_to_wake_med_us", "claim>wake"), ("wake_to_woken_med_us", "wake>woken"),
+              ("woken_to_built_med_us", "woken>built"), ("built_to_return_med_us", "built>ret"),
+              ("claim_to_return_med_us", "claim>ret"), ("lat_med_us", "1-way"))
+    print("\none-way latency by stage (µs, medians over rounds of each stage's median): build = "
+          "can.Message(...) before the clock read (not in the one-way time); to claim = send() "
+          "called to the frame's stamp; claim>wake = to the writer's wake-up syscall; wake>woken = "
+          "to the reader's sleep syscall returning (kernel, hypervisor); woken>built = the GIL back "
+          "and the frame built in C; built>ret = out of C and recv() to the caller; claim>ret = "
+          "the last four together (every frame)")
+    print(f"{'bus':<21}" + "".join(f"{name:>12}" for _, name in stages))
+    for r in staged:
+        print(f"{r['interface']:<21}" + "".join(cell(r, key, 12, ".1f") for key, _ in stages))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -428,6 +502,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", type=_bus_list, help=f"comma-separated buses of {', '.join(BUSES)}")
     p.add_argument("--cpu", type=int, help="pin every worker (and its children) to this CPU")
     p.add_argument("--json", type=Path, help="write the summary and every round here")
+    p.add_argument("--baseline", type=Path, metavar="DIR", action="append", default=[],
+                   help="also run every hil_shm bus with hil imported from this checkout (its "
+                        "compiled module built in place), interleaved in the same rounds; "
+                        "repeatable")
     p.add_argument("--locks", action="store_true",
                    help="also time one lock/unlock pair of flock and a POSIX semaphore (ctypes), "
                         "and the wake floor (one-way latency through a pipe)")
@@ -456,13 +534,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"udp_multicast skipped: {why}")
         buses.remove("udp_multicast")
     load_start = os.getloadavg()[0]
-    per_bus: dict[str, list[dict[str, Any]]] = {b: [] for b in buses}
+    runs: list[tuple[str, Path | None]] = []
+    for bus in buses:
+        runs.append((bus, None))
+        if bus.startswith("hil_shm"):
+            runs += [(bus, base.resolve()) for base in args.baseline]
+    per_bus: dict[tuple[str, Path | None], list[dict[str, Any]]] = {run: [] for run in runs}
     for k in range(args.rounds):
-        for bus in buses:
-            print(f"round {k + 1}/{args.rounds}: {bus} ...", flush=True)
-            res = run_round(bus, args)
+        for bus, root in runs:
+            print(f"round {k + 1}/{args.rounds}: {bus}{'' if root is None else f' ({root})'} ...",
+                  flush=True)
+            res = run_round(bus, args, root)
             if res is not None:
-                per_bus[bus].append(res)
+                per_bus[(bus, root)].append(res)
     rows = [summarise(r) for r in per_bus.values() if r]
     if not rows:
         return 1
@@ -479,7 +563,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
           + ("" if args.cpu is None else f", every process pinned to CPU {args.cpu}"))
     if args.json:
-        args.json.write_text(json.dumps({"summary": rows, "rounds": per_bus}, indent=2))
+        args.json.write_text(json.dumps({"summary": rows, "rounds": {
+            f"{bus}{'' if root is None else f' ({root})'}": r for (bus, root), r in per_bus.items()}},
+            indent=2))
     return 0
 
 

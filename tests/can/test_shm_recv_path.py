@@ -12,6 +12,7 @@ import threading
 import time
 
 import can
+import can.typechecking
 import pytest
 
 from hil.can.shm import ShmBus
