@@ -815,19 +815,27 @@ static PyObject *ring_set_fifo(Ring *r, PyObject *arg) {
  * this node or timeout_s (None: for ever) has passed. All of recv(timeout)'s waiting in one C
  * call, so the reader's path from its wake-up to the frame is short (no Python between them):
  *   recv() once (a frame already there is returned, the flag untouched; timeout_s 0 stops here);
- *   read `published` (the futex word), raise the wait flag to `flag` with a full barrier (xchg),
- *   re-check the ring (a frame published before the flag was visible is found here:
- *   docs/hil_shm.md, "No lost wake-up"); then until a frame or the timeout: sleep, the GIL
- *   released, in ppoll() on the FIFO (FLAG_PIPE) or FUTEX_WAIT on `published` (FLAG_FUTEX), at
- *   most chunk_s at a time; drain the FIFO; check for signals (Ctrl-C) and a release() by
- *   another thread; read `published` again, re-check. The flag stays up for the whole wait and
- *   goes down before the return.
+ *   drain the FIFO (FLAG_PIPE: the byte of the last wake-up); read `published` (the futex word),
+ *   raise the wait flag to `flag` with a full barrier (xchg), re-check the ring (a frame
+ *   published before the flag was visible is found here: docs/hil_shm.md, "No lost wake-up");
+ *   then until a frame or the timeout: sleep, the GIL released, in ppoll() on the FIFO
+ *   (FLAG_PIPE) or FUTEX_WAIT on `published` (FLAG_FUTEX), at most chunk_s at a time; check for a
+ *   release() by another thread and for signals (Ctrl-C); read `published` again, re-check (when
+ *   the FIFO woke us for nothing: drain it and re-check once more). The flag stays up for the
+ *   whole wait and goes down before the return.
  * Returns what recv() returns: a Message, a status tuple (handled by the caller, who calls again),
  * or None once the timeout has passed. A frame claimed but not yet published (status -2) before
  * the first sleep is slept on (its publish wakes us); seen again after a sleep it is returned, so
  * the caller can time a stalled writer out. Raises ValueError when the ring was released (bus
  * shut down) during a sleep. */
 #if HIL_LOCK_FREE
+/* read this node's wake FIFO (non-blocking) empty */
+static void drain_fifo(int fd) {
+    char buf[64];
+    while (read(fd, buf, sizeof buf) == (ssize_t)sizeof buf) {
+    }
+}
+
 /* a recv() status (-2, k, word): frame k claimed, not yet published */
 static inline int is_pending(PyObject *got) {
     return PyTuple_Check(got) && PyTuple_GET_SIZE(got) == 3 && PyLong_AsLong(PyTuple_GET_ITEM(got, 0)) == -2;
@@ -873,6 +881,8 @@ static PyObject *ring_wait(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
     if (got == NULL || (got != Py_None && !is_pending(got)) || (!forever && timeout_s == 0))
         return got;
     Py_DECREF(got);
+    if (flag == FLAG_PIPE)  /* bytes left from the wake-up of the last call, before the flag goes up */
+        drain_fifo(r->fifo_fd);
     unsigned char *flags = (unsigned char *)r->wait_flags;
     uint32_t *futex_word = (uint32_t *)&r->words[W_PUBLISHED];  /* low 32 bits, little-endian */
     uint32_t expected = __atomic_load_n(futex_word, __ATOMIC_ACQUIRE);
@@ -922,15 +932,21 @@ static PyObject *ring_wait(Ring *r, PyObject *const *args, Py_ssize_t nargs) {
         }
         r->last_woken_ns = woken_ns;
         slept = 1;
-        if (woken) {  /* with the GIL: release() closes the descriptor under it, so it is still ours */
-            char buf[64];
-            while (read(fd, buf, sizeof buf) == (ssize_t)sizeof buf) {
-            }
-        }
         if (PyErr_CheckSignals() < 0)  /* Ctrl-C: the handler's exception, at once */
             break;
         expected = __atomic_load_n(futex_word, __ATOMIC_ACQUIRE);  /* before the re-check */
         got = recv_into(r, &spare);
+        if (got == Py_None && woken) {
+            /* nothing for us (a spurious byte): drain, then look again, so a byte the drain took
+             * from a frame published meanwhile is not lost. With a frame, the byte that woke us
+             * stays in the FIFO until the next call drains it before raising the flag: the read
+             * syscall is off the path from the wake-up to the frame. The descriptor is still ours
+             * (release() closes it under the GIL, which we hold). */
+            Py_DECREF(got);
+            drain_fifo(fd);
+            expected = __atomic_load_n(futex_word, __ATOMIC_ACQUIRE);
+            got = recv_into(r, &spare);
+        }
         r->last_built_ns = mono_ns();
     }
     __atomic_store_n(&flags[r->node_index], 0, __ATOMIC_RELEASE);

@@ -317,8 +317,10 @@ class ShmBus(can.BusABC):
             log = _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL)
             try:
                 got = wait(self._wait_flag, timeout, _waiting.CHUNK_S)
-            except (ValueError, TypeError) as err:  # released by shutdown() in another thread
-                raise self._closed_error() from err
+            except ValueError as err:  # released by shutdown() in another thread
+                if self._is_shutdown:
+                    raise self._closed_error() from err
+                raise
             if got is None or got.__class__ is tuple or not plain:
                 return _waiting.recv_rest(self, got, timeout, t0_ns)
             stats.frames_received += 1

@@ -14,8 +14,9 @@ import platform
 from typing import Any
 
 #: what this hil needs of the compiled ring (a build without them is out of date)
+#: (``last_built_ns`` came with ``wait(flag, timeout_s, chunk_s)``, which replaced a two-argument ``wait``)
 _RING_METHODS = ("send", "send_claimed", "recv", "configure", "release", "set_wake", "set_wait_flag",
-                 "set_fifo", "wait")
+                 "set_fifo", "wait", "send_message", "last_built_ns")
 
 try:  # the compiled lock-free ring (optional)
     from hil.can import _shm_ring

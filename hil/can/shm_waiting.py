@@ -115,5 +115,7 @@ def recv_rest(bus: ShmBus, got: Message | tuple[int, int, int] | None, timeout: 
                 left = 0.0  # one more look, no sleep
         try:
             got = wait(bus._wait_flag, left, CHUNK_S)
-        except (ValueError, TypeError) as err:  # released by shutdown() in another thread
-            raise bus._closed_error() from err
+        except ValueError as err:  # released by shutdown() in another thread
+            if bus._is_shutdown:
+                raise bus._closed_error() from err
+            raise

@@ -24,7 +24,7 @@ WAITS = ["futex", "pipe"]
 #: float seconds of a CLOCK_MONOTONIC stamp are exact to well under a microsecond here
 STAMP_SLACK_NS = 1000
 #: python-can filters that pass 0x100 only
-ONLY_0X100: list[can.typechecking.CanFilterExtended] = [
+ONLY_0X100: can.typechecking.CanFilters = [
     {"can_id": 0x100, "can_mask": 0x7FF, "extended": False}]
 
 
@@ -140,3 +140,18 @@ def test_a_bit_rate_bus_sends_through_python(channel: str) -> None:
         tx.send(can.Message(arbitration_id=3, data=bytes(8)))
         msg = rx.recv(timeout=1.0)
         assert msg is not None and msg.arbitration_id == 3
+
+
+def test_a_pipe_readers_leftover_wake_byte_costs_nothing_later(channel: str) -> None:
+    """The byte that woke the reader stays in its FIFO (drained at the next wait, before the
+    flag goes up): the next wait still sleeps its whole timeout, and the one after that is woken."""
+    with ShmBus(channel) as tx, ShmBus(channel, wait="pipe") as rx:
+        for round_ in range(3):
+            thread = _sender(tx, rx, [0x10 + round_])
+            msg = rx.recv(timeout=30.0)
+            thread.join()
+            assert msg is not None and msg.arbitration_id == 0x10 + round_
+            t0 = time.monotonic()
+            assert rx.recv(timeout=0.05) is None
+            assert time.monotonic() - t0 >= 0.049
+        assert rx._seg.waiting_nodes() == 0
