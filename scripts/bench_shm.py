@@ -34,7 +34,7 @@ children to CPU N; ``--baseline DIR`` runs every hil_shm bus a second time in ea
 ``hil`` imported from another checkout DIR (its compiled module built in place; the row is named
 after DIR; repeatable), so versions are compared in one run. Usage::
 
-    python scripts/bench_shm.py                 # every bus, 2 rounds, a table
+    python scripts/bench_shm.py                 # every bus and the floor, 2 rounds, a table
     python scripts/bench_shm.py --rounds 3 --json out.json
     python scripts/bench_shm.py --rounds 3 --only hil_shm-pipe,hil_shm-futex,pipe-floor
     python scripts/bench_shm.py --rounds 3 --only hil_shm,pipe-floor --baseline /tmp/main
@@ -527,7 +527,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from hil.testing.netns import netns_unavailable_reason
 
-    buses = [b for b in BUSES if b != "pipe-floor"] if args.only is None else args.only
+    buses = list(BUSES) if args.only is None else args.only  # the floor too: every figure beside it
     if args.locks and "pipe-floor" not in buses:
         buses.append("pipe-floor")
     if "udp_multicast" in buses and (why := netns_unavailable_reason()) is not None:

@@ -100,7 +100,7 @@ typedef struct {
     PyTypeObject *msg_type;       /* can.Message, built without its __init__ */
     PyObject *channel;
     PyObject *descr[N_FIELDS];    /* its slot descriptors */
-    Py_ssize_t offset[N_FIELDS];  /* where each slot lives in the object (member descriptors) */
+    Py_ssize_t offset[N_FIELDS];  /* where each slot lives in the object; -1: use its descriptor */
 } Ring;
 
 #if HIL_LOCK_FREE
@@ -288,17 +288,19 @@ static PyObject *ring_configure(Ring *r, PyObject *args) {
         PyObject *d = PyObject_GetAttrString(type, FIELD_NAMES[i]);
         if (d == NULL)
             return NULL;
-        PyMemberDef *member = Py_IS_TYPE(d, &PyMemberDescr_Type) ? ((PyMemberDescrObject *)d)->d_member : NULL;
-        if (member == NULL || member->type != T_OBJECT_EX || (member->flags & READONLY)) {
-            /* not a plain writable slot: the fields could not be stored directly */
-            Py_DECREF(d);
+        if (Py_TYPE(d)->tp_descr_set == NULL || Py_TYPE(d)->tp_descr_get == NULL) {
+            Py_DECREF(d);  /* not a slot nor a property: Python would have to build the messages */
             ring_clear_messages(r);
-            PyErr_Format(PyExc_TypeError, "%s.%s is not a writable object slot",
-                         ((PyTypeObject *)type)->tp_name, FIELD_NAMES[i]);
+            PyErr_Format(PyExc_TypeError, "%s.%s is not a slot", ((PyTypeObject *)type)->tp_name,
+                         FIELD_NAMES[i]);
             return NULL;
         }
         r->descr[i] = d;
-        r->offset[i] = member->offset;
+        /* a plain object slot is stored and read at its offset; anything else (a property, say,
+         * in some later python-can) through its descriptor */
+        PyMemberDef *member = Py_IS_TYPE(d, &PyMemberDescr_Type) ? ((PyMemberDescrObject *)d)->d_member : NULL;
+        r->offset[i] = member != NULL && member->type == T_OBJECT_EX && !(member->flags & READONLY)
+                       ? member->offset : -1;
     }
     Py_INCREF(type);
     r->msg_type = (PyTypeObject *)type;
@@ -533,9 +535,11 @@ static PyObject *ring_send_claimed(Ring *r, PyObject *const *args, Py_ssize_t na
 }
 
 #if HIL_LOCK_FREE
-/* a new reference to field `field` of Message m, read from its slot as the member descriptor
- * would (configure() checked each is a T_OBJECT_EX slot; no attribute lookup) */
+/* a new reference to field `field` of Message m, read at its slot's offset as the member
+ * descriptor would, or through the descriptor (configure() chose which; no attribute lookup) */
 static inline PyObject *get_field(Ring *r, PyObject *m, int field) {
+    if (r->offset[field] < 0)
+        return Py_TYPE(r->descr[field])->tp_descr_get(r->descr[field], m, (PyObject *)Py_TYPE(m));
     PyObject *v = *(PyObject **)((char *)m + r->offset[field]);
     if (v == NULL) {
         PyErr_Format(PyExc_AttributeError, "%s has no %s set", Py_TYPE(m)->tp_name, FIELD_NAMES[field]);
@@ -653,11 +657,16 @@ static PyObject *ring_send_message(Ring *r, PyObject *msg) {
 }
 
 #if HIL_LOCK_FREE
-/* store `value` (a new reference; NULL: an allocation failed) in slot `field` of m, as the slot's
- * member descriptor would (configure() checked each is a writable T_OBJECT_EX slot) */
+/* store `value` (a new reference; NULL: an allocation failed) in slot `field` of m: at its offset,
+ * as its member descriptor would, or through the descriptor (configure() chose which) */
 static inline int set_field(Ring *r, PyObject *m, int field, PyObject *value) {
     if (value == NULL)
         return -1;
+    if (r->offset[field] < 0) {
+        int rc = Py_TYPE(r->descr[field])->tp_descr_set(r->descr[field], m, value);
+        Py_DECREF(value);
+        return rc;
+    }
     PyObject **addr = (PyObject **)((char *)m + r->offset[field]);
     PyObject *old = *addr;
     *addr = value;

@@ -54,7 +54,7 @@ import can
 from can import BusState, CanProtocol, Message
 
 import hil.can.shm_waiting as _waiting
-from hil.can.shm_flock import poll_flock, send_flock
+from hil.can.shm_flock import F_BRS, F_ERR, F_ESI, F_EXT, F_FD, F_RTR, poll_flock, send_flock
 from hil.can.shm_pipe import FLAG_FUTEX, FLAG_PIPE
 from hil.can.shm_segment import (
     DATA_BYTES,
@@ -63,7 +63,7 @@ from hil.can.shm_segment import (
     Segment,
     list_channels,
 )
-from hil.can.shm_send import frame_flags, refuse, send_rare, wait_for_tx_queue
+from hil.can.shm_send import refuse, send_rare, wait_for_tx_queue
 from hil.can.shm_stall import frame_missing, send_held
 from hil.can.shm_waiting import check_wait_mode, resolve_wait_mode, wait_for_frame
 from hil.can.shm_wire import wire_time_ns
@@ -249,7 +249,9 @@ class ShmBus(can.BusABC):
         if (length > (DATA_BYTES if fd_frame else 8) or (fd_frame and not self._fd)
                 or msg.arbitration_id >> (29 if ext or msg.is_error_frame else 11)):
             refuse(self, msg)
-        flags = frame_flags(msg)
+        flags = ((F_EXT if ext else 0) | (F_RTR if msg.is_remote_frame else 0)  # inline: a call costs
+                 | (F_ERR if msg.is_error_frame else 0) | (F_FD if fd_frame else 0)  # µs when cold
+                 | (F_BRS if msg.bitrate_switch else 0) | (F_ESI if msg.error_state_indicator else 0))
         wire_ns = 0
         if self._bitrate:
             wire_ns = 0 if msg.is_error_frame else wire_time_ns(

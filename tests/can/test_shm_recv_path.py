@@ -155,3 +155,28 @@ def test_a_pipe_readers_leftover_wake_byte_costs_nothing_later(channel: str) -> 
             assert rx.recv(timeout=0.05) is None
             assert time.monotonic() - t0 >= 0.049
         assert rx._seg.waiting_nodes() == 0
+
+
+class _PropertyDlc(can.Message):
+    """A Message whose ``dlc`` is a property (as a later python-can might make a field)."""
+
+    __slots__ = ()
+
+    @property  # type: ignore[override]
+    def dlc(self) -> int:
+        return can.Message.dlc.__get__(self) + 0  # type: ignore[attr-defined, no-any-return]
+
+    @dlc.setter
+    def dlc(self, value: int) -> None:
+        can.Message.dlc.__set__(self, value)  # type: ignore[attr-defined]
+
+
+def test_a_field_behind_a_property_goes_through_its_descriptor(channel: str) -> None:
+    with ShmBus(channel) as tx, ShmBus(channel) as rx:
+        for bus in (tx, rx):
+            bus._ring.configure(_PropertyDlc, channel, False, False, True)
+        tx.send(_PropertyDlc(arbitration_id=0x77, is_extended_id=False, data=bytes(3)))
+        msg = rx.recv(timeout=1.0)
+        assert isinstance(msg, _PropertyDlc) and msg.arbitration_id == 0x77 and msg.dlc == 3
+        with pytest.raises(TypeError, match="send\\(\\) takes a _PropertyDlc, not Message"):
+            tx.send(can.Message(arbitration_id=1))
