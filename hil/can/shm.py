@@ -47,7 +47,6 @@ import os
 import threading
 import time
 import weakref
-from dataclasses import dataclass
 from typing import Any
 
 import can
@@ -65,6 +64,7 @@ from hil.can.shm_segment import (
 )
 from hil.can.shm_send import refuse, send_rare, wait_for_tx_queue
 from hil.can.shm_stall import frame_missing, send_held
+from hil.can.shm_stats import ShmBusStats
 from hil.can.shm_waiting import check_wait_mode, resolve_wait_mode, wait_for_frame
 from hil.can.shm_wire import wire_time_ns
 
@@ -90,23 +90,6 @@ def _after_fork_in_child() -> None:
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
-
-@dataclass
-class ShmBusStats:
-    """Counters of one :class:`ShmBus` (this node only)."""
-
-    #: frames this node put on the bus
-    frames_sent: int = 0
-    #: frames handed to recv (before python-can's software filters; own frames included when
-    #: ``receive_own_messages``)
-    frames_received: int = 0
-    #: frames published that this node never saw because it lagged more than the ring (every
-    #: lapped frame, its own included)
-    frames_lost_overrun: int = 0
-    #: lock-free ring only: frames claimed by a writer that died (or stalled longer than
-    #: ``stall_timeout_s``) before publishing them; skipped so the bus goes on
-    frames_lost_stalled: int = 0
-
 
 class ShmBus(can.BusABC):
     """A CAN bus shared by the processes of one host through ``/dev/shm`` (see the module docstring).
@@ -298,19 +281,28 @@ class ShmBus(can.BusABC):
                         "this warning is given once)", self.channel, n_frames, self._n)
 
     def recv(self, timeout: float | None = None) -> Message | None:
-        """python-can's :meth:`can.BusABC.recv` (filters, waiting, ``timeout``). With the
-        lock-free ring a reader that waits does it in one C call (``Ring.wait``): the frame that
-        wakes it comes back without python-can's loop, clock reads and log call between (each of
-        which, run cold after a sleep, costs microseconds: docs/hil_shm.md, "One-way latency").
+        """python-can's :meth:`can.BusABC.recv` (filters, waiting, ``timeout``). With the lock-free
+        ring a waiting reader sleeps in one C call (``Ring.wait``), and the frame that wakes it
+        comes back without python-can's loop between (docs/hil_shm.md, "One-way latency").
 
         :param timeout: seconds to wait for a frame; None waits for ever.
         :raises can.CanOperationError: on a bus shut down (or inherited across ``fork()``).
         """
         wait = self._ring_wait
         if wait is not None and not self._is_shutdown:
-            # everything but the frame is looked up before the sleep: the few bytecodes after the
-            # wake-up run cold (each costs several times what it costs hot)
             t0_ns = _perf_ns()
+            try:
+                got = self._ring_poll()  # type: ignore[misc]  # set with _ring_wait; a frame there: done
+            except ValueError as err:  # released by shutdown() in another thread
+                raise self._closed_error() from err
+            if got is not None or timeout == 0:
+                if got is not None and got.__class__ is not tuple and self._filters is None:
+                    self.stats.frames_received += 1
+                    if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+                        _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", got)
+                    return got
+                return _waiting.recv_rest(self, got, timeout, t0_ns)
+            # all but the frame looked up before the sleep: after the wake-up bytecodes run cold
             if self._fifo_needed:
                 self._seg.open_wake_fifo()
                 self._fifo_needed = False
