@@ -32,7 +32,13 @@ the host's namespace; udp_multicast only inside a private network namespace
 (``--worker``), so all pay the same process start-up; ``--cpu N`` pins every worker and its
 children to CPU N; ``--baseline DIR`` runs every hil_shm bus a second time in each round with
 ``hil`` imported from another checkout DIR (its compiled module built in place; the row is named
-after DIR; repeatable), so versions are compared in one run. Usage::
+after DIR; repeatable), so versions are compared in one run. A baseline of main, say::
+
+    git archive main hil | tar -x -C /tmp/main && cd /tmp/main && cc -O3 -shared -fPIC \
+        $(python3-config --includes) -o hil/can/_shm_ring$(python3-config --extension-suffix) \
+        hil/can/_shm_ring.c
+
+Usage::
 
     python scripts/bench_shm.py                 # every bus and the floor, 2 rounds, a table
     python scripts/bench_shm.py --rounds 3 --json out.json
