@@ -34,9 +34,9 @@ children to CPU N; ``--baseline DIR`` runs every hil_shm bus a second time in ea
 ``hil`` imported from another checkout DIR (its compiled module built in place; the row is named
 after DIR; repeatable), so versions are compared in one run. A baseline of main, say::
 
-    git archive main hil | tar -x -C /tmp/main && cd /tmp/main && cc -O3 -shared -fPIC \
-        $(python3-config --includes) -o hil/can/_shm_ring$(python3-config --extension-suffix) \
-        hil/can/_shm_ring.c
+    mkdir -p /tmp/main && git archive main hil | tar -x -C /tmp/main && cd /tmp/main
+    cc -O3 -shared -fPIC $(python3-config --includes) hil/can/_shm_ring.c
+        -o hil/can/_shm_ring$(python3-config --extension-suffix)   # one line
 
 Usage::
 
