@@ -123,7 +123,7 @@ class LogArrays(NamedTuple):
 # seconds per extra specialisation).
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def log_frame(log: LogArrays, ls: np.ndarray, step: int, index: int | np.int64,
               payload: np.ndarray, n: int) -> None:
     """Append a frame (``index``: a tx frame, ``LOG_COMMAND`` or ``LOG_DIAG``) to the bus log
@@ -138,7 +138,7 @@ def log_frame(log: LogArrays, ls: np.ndarray, step: int, index: int | np.int64,
     ls[L_N_LOG] = j + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def add_event(log: LogArrays, ls: np.ndarray, kind: int | np.int64, step: int,
               arg: int | np.int64) -> None:
     """Append an event (counted beyond the capacity, which the front sizes for the run)."""
@@ -150,7 +150,7 @@ def add_event(log: LogArrays, ls: np.ndarray, kind: int | np.int64, step: int,
     ls[L_N_EVENTS] = j + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def plan(k: int, tx: TxArrays, ls: np.ndarray) -> tuple[int, int]:
     """``(stop, snapshot step or -1)`` from step ``k``: ``_Lockstep._plan``."""
     dt_ns = ls[L_DT_NS]

@@ -206,7 +206,7 @@ def write_back(node: EcuNode, receiver_diag: DiagReceiver | None, dg: DiagArrays
         receiver_diag.hidden_max = int(ist[G_HIDDEN_MAX])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ecu_controller_step(state: np.ndarray, cal: np.ndarray, inputs: np.ndarray, out: np.ndarray,
                         t_s: float, dg: DiagArrays) -> None:
     """:meth:`hil.ecu.controller.ReferenceEcu.step_into`: the controller behind the diagnosis
@@ -217,7 +217,7 @@ def ecu_controller_step(state: np.ndarray, cal: np.ndarray, inputs: np.ndarray, 
                   dg.tables, dg.offsets, dg.sub, dg.ist[G_INVALID])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def diag_send(k: int, t_s: float, dg: DiagArrays, ls: np.ndarray, log: LogArrays) -> None:
     """``ECU_Diag`` after the ECU's step at step ``k``, when due (:meth:`DiagSender.due`)."""
     ist = dg.ist
@@ -264,7 +264,7 @@ def diag_send(k: int, t_s: float, dg: DiagArrays, ls: np.ndarray, log: LogArrays
     log_frame(log, ls, k, np.int64(LOG_DIAG), dg.payload, n)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def diag_take(k: int, dg: DiagArrays, ls: np.ndarray, log: LogArrays) -> None:
     """The target's decode of the queued ``ECU_Diag`` (:meth:`DiagReceiver.take`), its DTC
     transitions as events at step ``k``, and the record's ``dtc_*`` columns."""

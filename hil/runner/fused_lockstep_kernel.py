@@ -24,6 +24,13 @@ for; the Python front (:mod:`hil.runner.fused_lockstep`) writes them through pyt
 writers afterwards. Status codes, not exceptions: a non-finite plant state ends the run early
 and the front raises. The bundles are NamedTuples of arrays (the ``*_`` index constants below
 name their integer state slots).
+
+Every function the loop calls with bundles (here, in :mod:`hil.runner.fused_lockstep_diag` and
+:mod:`hil.runner.fused_lockstep_bundles`) is inlined into :func:`run` by Numba
+(``inline="always"``): a call hands over each array of its bundles as a dozen words, and
+``diag_send`` alone cost 0.46 µs per ECU step as a call against 0.14 µs inlined. The loop runs
+at 0.66 of the plant-only speed instead of 0.50 (``scripts/bench_offline.py``, CPU time), for
+1.6 s more of its first compile.
 """
 
 from __future__ import annotations
@@ -101,7 +108,7 @@ from hil.runner.fused_lockstep_diag import DiagArrays, diag_send, diag_take, ecu
 from hil.scenario.sampler import ActiveInputs, ScenarioArrays
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unpack_le(payload: np.ndarray, length: int) -> np.int64:
     raw = np.int64(0)
     for b in range(length):
@@ -109,7 +116,7 @@ def _unpack_le(payload: np.ndarray, length: int) -> np.int64:
     return raw
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _decode(raw: np.int64, dec_i: np.ndarray, dec_f: np.ndarray, r0: int | np.int64, r1: int,
             out: np.ndarray) -> None:
     """:meth:`hil.can.scaled.ScaledCodec.decode_into` (Intel integer signals): rows r0..r1."""
@@ -121,7 +128,7 @@ def _decode(raw: np.int64, dec_i: np.ndarray, dec_f: np.ndarray, r0: int | np.in
         out[dec_i[r, 3]] = float(value) * dec_f[r, 0] + dec_f[r, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _send_due(step: int, state: np.ndarray, sensor: SensorArrays, tx: TxArrays, ecu: EcuArrays,
               rx: RxArrays, ls: np.ndarray, log: LogArrays) -> None:
     """The frames due at ``step``: sample ``state`` (the sensor state, or its snapshot), pack,
@@ -175,7 +182,7 @@ def _send_due(step: int, state: np.ndarray, sensor: SensorArrays, tx: TxArrays, 
             ls[L_ECU_QUEUED_IGNORED] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _age(t_s: float, arrival_s: np.ndarray, group: np.ndarray) -> float:
     """``t_s`` minus the oldest arrival of the group (0 for an empty group), as ``EcuNode._ages``."""
     if group.shape[0] == 0:
@@ -187,7 +194,7 @@ def _age(t_s: float, arrival_s: np.ndarray, group: np.ndarray) -> float:
     return t_s - oldest
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ecu_step(k: int, t_s: float, ecu: EcuArrays, dg: DiagArrays, ls: np.ndarray,
               log: LogArrays) -> None:
     """The ECU's drain and step at step ``k``: :meth:`hil.ecu.node.EcuNode.step`, then its
@@ -226,7 +233,7 @@ def _ecu_step(k: int, t_s: float, ecu: EcuArrays, dg: DiagArrays, ls: np.ndarray
     diag_send(k, t_s, dg, ls, log)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _timed_out(ls: np.ndarray, now_ns: int) -> bool:
     """:meth:`hil.io.rx.CommandReceiver._check_timeout`."""
     if ls[L_LAST_VALID_NS] == NONE:
@@ -240,7 +247,7 @@ def _timed_out(ls: np.ndarray, now_ns: int) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _receive(now_ns: int, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray) -> None:
     """:meth:`hil.io.rx.CommandReceiver._handle` for the ECU's command frame."""
     ls[L_RX_RECEIVED] += 1
@@ -276,7 +283,7 @@ def _receive(now_ns: int, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray) -> None:
     ls[L_TIMED_OUT] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _apply_command(u: np.ndarray, rx: RxArrays) -> None:
     """:meth:`hil.io.actuators.ActuatorModel.apply` of the latest command, the open-loop slots,
     and the ``cmd_*`` columns."""
@@ -307,7 +314,7 @@ def _apply_command(u: np.ndarray, rx: RxArrays) -> None:
     c[4] = iac_pct
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _service(k: int, u: np.ndarray, ecu: EcuArrays, rx: RxArrays, ls: np.ndarray,
              log: LogArrays) -> None:
     """:meth:`hil.io.command_input.CommandInput.service` right after the ECU's frame went out."""
