@@ -47,26 +47,22 @@ MAX_ITERATIONS: Final = 25
 RELAXATION: Final = 0.6
 
 
-def ecu_command_at_start(dp: DataPath, cal: EcuCalibration | EcuNode, codec: Codec,
+def ecu_command_at_start(dp: DataPath, node: EcuNode, codec: Codec,
                          actuators: ActuatorModel) -> tuple[Commands, bytes]:
     """The command a power-on ECU sends at t = 0 for the plant's current state, as the HIL
     applies it (decoded, clamped), and the frame's bytes.
 
     :param dp: the run's data path, its sensors reset to the plant's outputs.
-    :param cal: the ECU calibration, or an ECU node of the run's map (it is reset to
-        power-on first: cheaper than building one per call).
-    :param codec: a codec of the run's signal map that is not the run's (its counters move).
+    :param node: an ECU node of the run's map; it is reset to power-on first (cheaper than
+        building one per call).
+    :param codec: a codec of the run's signal map in a dry run (its counters move).
     :param actuators: an actuator model that is not the run's (it counts clamps).
     """
     counts = np.zeros(sk.N_C, dtype=np.int64)
     measured = np.zeros(sk.N_M)
     sk.adc_sample_packed(dp.sensors.state, dp.sensors.params_array, np.zeros(sk.N_ADC), counts,
                          measured)
-    if isinstance(cal, EcuNode):
-        node = cal
-        node.reset()
-    else:
-        node = EcuNode(codec.map, cal)
+    node.reset()
     for i in range(len(codec.sensor_frames)):
         node.on_frame(codec.encode_sensor_frame(i, counts), 0.0)
     frame = node.step(0.0)
